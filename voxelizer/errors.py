@@ -1,0 +1,52 @@
+"""Errors a user can cause, each with the exit code the command line maps it to.
+
+The library raises these; the CLI turns them into one-line messages and exit codes, never a traceback.
+"""
+
+
+class VoxsphError(Exception):
+    """Base of every error caused by input rather than by a bug. `exit_code` is what the CLI returns."""
+
+    exit_code = 1
+
+
+class InputFileError(VoxsphError):
+    """A file is missing, unreadable, or not in a format we read."""
+
+    exit_code = 3
+
+
+class GeometryError(VoxsphError):
+    """The geometry cannot be voxelized: empty, zero volume, NaN or Inf coordinates."""
+
+    exit_code = 4
+
+
+class ResourceError(VoxsphError):
+    """The requested grid needs more memory than the machine has."""
+
+    exit_code = 5
+
+
+class SceneError(VoxsphError):
+    """A scene file has an unknown key, a wrong type or an impossible value."""
+
+    exit_code = 6
+
+
+class VoxFileError(VoxsphError):
+    """A .vox file is damaged (checksum), truncated, or of a format version we do not read."""
+
+    exit_code = 7
+
+
+EXIT_CODES = {
+    0: "success",
+    1: "other error",
+    2: "bad command-line usage",
+    InputFileError.exit_code: "input file missing, unreadable or of an unknown format",
+    GeometryError.exit_code: "geometry unusable (empty, zero volume, NaN/Inf coordinates)",
+    ResourceError.exit_code: "grid too large for this machine's memory",
+    SceneError.exit_code: "scene file invalid (unknown key, wrong type, impossible value)",
+    VoxFileError.exit_code: ".vox file damaged, truncated or of an unsupported version",
+}

@@ -1,0 +1,143 @@
+"""Meshes in, one triangle soup out: load, transform, repair, and union the closed parts with manifold3d.
+
+What could not be closed stays as an open surface (it still becomes boundary); the report says so.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+import manifold3d
+import numpy as np
+import trimesh
+
+from .errors import GeometryError, InputFileError
+
+
+@dataclasses.dataclass(frozen=True)
+class Part:
+    """One static object: a mesh file and where it sits in the scene.
+
+    path: mesh file (anything trimesh reads: OBJ, PLY, STL, GLB, OFF, ...).
+    transform: 4 × 4 homogeneous matrix from the file's coordinates to the scene's [m].
+    """
+
+    path: Path
+    transform: tuple = tuple(map(tuple, np.eye(4)))
+
+
+@dataclasses.dataclass(frozen=True)
+class Soup:
+    """Triangles ready to voxelize, world coordinates [m].
+
+    vertices: float64 (V, 3). faces: int32 (F, 3), consistently wound where the part could be closed.
+    report: per part and overall, what repair did and what stays open.
+    """
+
+    vertices: np.ndarray
+    faces: np.ndarray
+    report: dict
+
+    @property
+    def bounds(self) -> np.ndarray:
+        return np.array([self.vertices.min(axis=0), self.vertices.max(axis=0)])
+
+
+def read_mesh(path: Path) -> trimesh.Trimesh:
+    """Load a mesh file into one Trimesh (a multi-object file is concatenated). Raises InputFileError."""
+    path = Path(path)
+    if not path.is_file():
+        raise InputFileError(f"{path}: no such file")
+    suffix = path.suffix.lower().lstrip(".")
+    if suffix not in trimesh.available_formats():
+        raise InputFileError(f"{path}: unknown mesh format '.{suffix}'; readable: "
+                             + ", ".join(sorted(trimesh.available_formats())))
+    try:
+        loaded = trimesh.load(path, force="mesh", process=False)
+    except Exception as exc:  # trimesh raises many kinds; all mean "this file cannot be read"
+        raise InputFileError(f"{path}: cannot read as .{suffix}: {exc}") from None
+    if not isinstance(loaded, trimesh.Trimesh) or len(loaded.faces) == 0:
+        raise GeometryError(f"{path}: the file holds no triangles")
+    return loaded
+
+
+def _clean(mesh: trimesh.Trimesh, name: str) -> tuple[trimesh.Trimesh, dict]:
+    """Merge duplicate vertices, drop degenerate faces, make the winding consistent."""
+    vertices = np.asarray(mesh.vertices, dtype=np.float64)
+    if not np.all(np.isfinite(vertices)):
+        bad = int(np.count_nonzero(~np.isfinite(vertices).all(axis=1)))
+        raise GeometryError(f"{name}: {bad} vertices have NaN or Inf coordinates")
+    before = len(vertices)
+    mesh = trimesh.Trimesh(vertices, mesh.faces, process=True)  # merges duplicate vertices
+    faces_before = len(mesh.faces)
+    mesh.update_faces(mesh.nondegenerate_faces())
+    mesh.remove_unreferenced_vertices()
+    if len(mesh.faces) == 0:
+        raise GeometryError(f"{name}: every triangle has zero area")
+    extent = mesh.bounds[1] - mesh.bounds[0]
+    if np.any(extent <= 0.0):
+        axis = "xyz"[int(np.argmin(extent))]
+        raise GeometryError(f"{name}: the mesh is flat (zero extent along {axis}) and encloses no volume; "
+                            "give walls a thickness")
+    trimesh.repair.fix_winding(mesh)
+    info = {
+        "name": name,
+        "triangles": int(len(mesh.faces)),
+        "merged_vertices": int(before - len(mesh.vertices)),
+        "dropped_degenerate_faces": int(faces_before - len(mesh.faces)),
+        "watertight": bool(mesh.is_watertight),
+        "open_edges": int(_open_edge_count(mesh)),
+    }
+    if mesh.is_watertight and mesh.volume < 0:
+        mesh.invert()  # inside-out closed mesh: flip so normals point out
+        info["inverted"] = True
+    return mesh, info
+
+
+def _open_edge_count(mesh: trimesh.Trimesh) -> int:
+    edges = np.sort(mesh.edges, axis=1)
+    _, counts = np.unique(edges, axis=0, return_counts=True)
+    return int(np.count_nonzero(counts != 2))
+
+
+def _to_manifold(mesh: trimesh.Trimesh):
+    solid = manifold3d.Manifold(manifold3d.Mesh64(vert_properties=np.asarray(mesh.vertices, np.float64),
+                                                  tri_verts=np.asarray(mesh.faces, np.uint64)))
+    return solid if solid.status() == manifold3d.Error.NoError else None
+
+
+def build_soup(parts: list[Part]) -> Soup:
+    """Load every part, repair it, union the closed ones, keep the open ones as surfaces."""
+    closed, open_meshes, infos = [], [], []
+    for part in parts:
+        mesh = read_mesh(part.path)
+        mesh.apply_transform(np.asarray(part.transform, dtype=np.float64))
+        mesh, info = _clean(mesh, part.path.name)
+        solid = _to_manifold(mesh) if info["watertight"] else None
+        info["closed_solid"] = solid is not None
+        (closed.append(solid) if solid is not None else open_meshes.append(mesh))
+        infos.append(info)
+
+    pieces = []
+    if closed:
+        union = manifold3d.Manifold.batch_boolean(closed, manifold3d.OpType.Add) if len(closed) > 1 else closed[0]
+        out = union.to_mesh64()
+        pieces.append((np.asarray(out.vert_properties, np.float64)[:, :3], np.asarray(out.tri_verts, np.int64)))
+        if union.volume() <= 0.0:
+            raise GeometryError("the closed parts enclose zero volume")
+    pieces += [(np.asarray(m.vertices, np.float64), np.asarray(m.faces, np.int64)) for m in open_meshes]
+
+    vertices, faces, offset = [], [], 0
+    for v, f in pieces:
+        vertices.append(v)
+        faces.append(f + offset)
+        offset += len(v)
+    report = {
+        "parts": infos,
+        "closed_parts": len(closed),
+        "open_parts": len(open_meshes),
+        "open_note": ("open parts are voxelized as surfaces; voxels whose inside/outside the crossings "
+                      "cannot decide are counted as 'undecided'") if open_meshes else "",
+    }
+    return Soup(np.concatenate(vertices), np.concatenate(faces).astype(np.int32), report)

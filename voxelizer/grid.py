@@ -1,0 +1,113 @@
+"""A voxel grid is storage plus a transform: index space (i, j, k) apart from world space.
+
+Voxel (i, j, k) covers [origin + (i, j, k)·d, origin + (i+1, j+1, k+1)·d); its centre is origin + (i + ½)·d.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+
+from .errors import GeometryError
+
+#: Empty voxels kept on every side of the geometry, so each column starts and ends outside the object.
+DEFAULT_MARGIN_VOXELS = 1
+
+
+@dataclasses.dataclass(frozen=True)
+class GridSpec:
+    """Where the voxels are.
+
+    shape: (nx, ny, nz) voxel counts.
+    origin: world position of voxel (0, 0, 0)'s lower corner [m].
+    voxel_size: edge length d of the cubic voxels [m].
+    """
+
+    shape: tuple[int, int, int]
+    origin: tuple[float, float, float]
+    voxel_size: float
+
+    @property
+    def count(self) -> int:
+        return self.shape[0] * self.shape[1] * self.shape[2]
+
+    def to_index_space(self, points: np.ndarray) -> np.ndarray:
+        """World points (N, 3) [m] to continuous voxel coordinates (N, 3), float64; voxel i spans [i, i+1)."""
+        return (np.asarray(points, dtype=np.float64) - np.asarray(self.origin)) / self.voxel_size
+
+    def centres(self) -> np.ndarray:
+        """World positions of all voxel centres, shape (nx, ny, nz, 3) [m]."""
+        axes = [self.origin[a] + (np.arange(self.shape[a]) + 0.5) * self.voxel_size for a in range(3)]
+        return np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1)
+
+
+def fit_grid(lower, upper, *, voxel_size: float | None = None, resolution: int | None = None,
+             margin: int = DEFAULT_MARGIN_VOXELS) -> GridSpec:
+    """The grid that covers the box [lower, upper] with `margin` empty voxels around it, centred on the box.
+
+    Give exactly one of `voxel_size` [m] or `resolution` (voxels along the longest side, margins included).
+    """
+    lower = np.asarray(lower, dtype=np.float64)
+    upper = np.asarray(upper, dtype=np.float64)
+    extent = upper - lower
+    if not np.all(np.isfinite(extent)) or extent.max() <= 0.0:
+        raise GeometryError(f"the geometry's bounding box has no extent ({extent.tolist()})")
+    if (voxel_size is None) == (resolution is None):
+        raise ValueError("give exactly one of voxel_size or resolution")
+    if resolution is not None:
+        if resolution < 2 * margin + 1:
+            raise GeometryError(f"resolution {resolution} is too small: at least {2 * margin + 1} voxels are needed")
+        voxel_size = float(extent.max()) / (resolution - 2 * margin)
+    if not (voxel_size > 0.0 and math.isfinite(voxel_size)):
+        raise GeometryError(f"voxel size must be a positive finite number, not {voxel_size}")
+    # ceil with a relative tolerance: an extent of exactly n voxels must not become n + 1 through rounding.
+    cells = np.ceil(extent / voxel_size - 1e-9).astype(int)
+    shape = np.maximum(cells, 1) + 2 * margin
+    if resolution is not None:
+        shape[int(np.argmax(extent))] = resolution
+    centre = 0.5 * (lower + upper)
+    origin = centre - 0.5 * shape * voxel_size
+    return GridSpec(tuple(int(n) for n in shape), tuple(float(o) for o in origin), float(voxel_size))
+
+
+@dataclasses.dataclass(frozen=True)
+class VoxelGrid:
+    """A voxelized scene: two bitplanes on one grid, plus what made it.
+
+    boundary: bool (nx, ny, nz), voxels the surface passes through (the paper's boundary texture).
+    interior: bool (nx, ny, nz), voxels inside material and not boundary; the boundary alone cannot tell
+        a sealed cavity or a closed tank's inside from solid material.
+    meta: the header of the file (scene key, method, versions, counts); informative only.
+    """
+
+    spec: GridSpec
+    boundary: np.ndarray
+    interior: np.ndarray
+    meta: dict = dataclasses.field(default_factory=dict)
+
+    @property
+    def shape(self) -> tuple[int, int, int]:
+        return self.spec.shape
+
+    @property
+    def origin(self) -> tuple[float, float, float]:
+        return self.spec.origin
+
+    @property
+    def voxel_size(self) -> float:
+        return self.spec.voxel_size
+
+    def solid(self) -> np.ndarray:
+        """Voxels no fluid may enter: interior ∪ boundary, bool (nx, ny, nz)."""
+        return self.boundary | self.interior
+
+    def summary(self) -> dict:
+        return {
+            "shape": list(self.shape),
+            "origin": list(self.origin),
+            "voxel_size": self.voxel_size,
+            "boundary_voxels": int(np.count_nonzero(self.boundary)),
+            "solid_voxels": int(np.count_nonzero(self.solid())),
+        }

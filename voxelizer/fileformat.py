@@ -42,16 +42,21 @@ def unpack_bits(raw: bytes, shape: tuple[int, int, int]) -> np.ndarray:
     return np.unpackbits(packed, axis=2, count=nz, bitorder="little").astype(bool)
 
 
-def encode(grid: VoxelGrid, packed_planes: dict[str, bytes] | None = None) -> bytes:
-    """The file's bytes. `packed_planes` may carry planes already packed (e.g. on the device)."""
-    packed = packed_planes or {"boundary": pack_bits(grid.boundary), "interior": pack_bits(grid.interior)}
+def encode(grid: VoxelGrid) -> bytes:
+    """The file's bytes for `grid`."""
+    packed = {"boundary": pack_bits(grid.boundary), "interior": pack_bits(grid.interior)}
+    return encode_packed(grid.spec, grid.meta, packed)
+
+
+def encode_packed(spec: GridSpec, meta: dict, packed: dict[str, bytes]) -> bytes:
+    """The file's bytes from planes already packed along z (as the device packs them)."""
     compressor = zstandard.ZstdCompressor(level=ZSTD_LEVEL)
     blobs = [compressor.compress(packed[name]) for name in PLANES]
-    header = dict(grid.meta)
+    header = dict(meta)
     header.update(
-        shape=list(grid.shape),
-        origin=list(grid.origin),
-        voxel_size=grid.voxel_size,
+        shape=list(spec.shape),
+        origin=list(spec.origin),
+        voxel_size=spec.voxel_size,
         bit_order="z-packed, least significant bit first",
         codec="zstd",
         planes=[{"name": n, "raw_bytes": len(packed[n]), "stored_bytes": len(b)} for n, b in zip(PLANES, blobs)],
@@ -63,6 +68,29 @@ def encode(grid: VoxelGrid, packed_planes: dict[str, bytes] | None = None) -> by
 
 def decode(data: bytes, source: str = "<bytes>") -> VoxelGrid:
     """Parse and verify a file's bytes. Raises VoxFileError naming what is wrong."""
+    _verify(data, source)
+    body = data[:-_DIGEST_BYTES]
+    header_len = _PREFIX.unpack_from(data)[2]
+    start = _PREFIX.size
+    try:
+        header = json.loads(body[start:start + header_len])
+        shape = tuple(int(n) for n in header["shape"])
+        offset = start + header_len
+        decompressor = zstandard.ZstdDecompressor()
+        planes = {}
+        for entry in header["planes"]:
+            blob = body[offset:offset + entry["stored_bytes"]]
+            offset += entry["stored_bytes"]
+            raw = decompressor.decompress(blob, max_output_size=entry["raw_bytes"])
+            planes[entry["name"]] = unpack_bits(raw, shape)
+    except (ValueError, KeyError, zstandard.ZstdError) as exc:  # checksum held, so the writer was wrong
+        raise VoxFileError(f"{source}: inconsistent contents: {exc}") from None
+    meta = {k: v for k, v in header.items() if k not in ("shape", "origin", "voxel_size", "planes")}
+    spec = GridSpec(shape, tuple(float(o) for o in header["origin"]), float(header["voxel_size"]))
+    return VoxelGrid(spec, planes["boundary"], planes["interior"], meta)
+
+
+def _verify(data: bytes, source: str) -> None:
     if len(data) < _PREFIX.size + _DIGEST_BYTES:
         raise VoxFileError(f"{source}: truncated ({len(data)} bytes), not a complete .vox file")
     magic, version, header_len = _PREFIX.unpack_from(data)
@@ -73,43 +101,37 @@ def decode(data: bytes, source: str = "<bytes>") -> VoxelGrid:
     body, digest = data[:-_DIGEST_BYTES], data[-_DIGEST_BYTES:]
     if hashlib.sha256(body).digest() != digest:
         raise VoxFileError(f"{source}: checksum mismatch: the file is damaged or truncated")
-    start = _PREFIX.size
-    header = json.loads(body[start:start + header_len])
-    shape = tuple(int(n) for n in header["shape"])
-    offset = start + header_len
-    decompressor = zstandard.ZstdDecompressor()
-    planes = {}
-    for entry in header["planes"]:
-        blob = body[offset:offset + entry["stored_bytes"]]
-        offset += entry["stored_bytes"]
-        planes[entry["name"]] = unpack_bits(decompressor.decompress(blob, max_output_size=entry["raw_bytes"]), shape)
-    meta = {k: v for k, v in header.items() if k not in ("shape", "origin", "voxel_size", "planes")}
-    spec = GridSpec(shape, tuple(float(o) for o in header["origin"]), float(header["voxel_size"]))
-    return VoxelGrid(spec, planes["boundary"], planes["interior"], meta)
 
 
-def save(grid: VoxelGrid, path, packed_planes: dict[str, bytes] | None = None) -> int:
+def save(grid: VoxelGrid, path) -> int:
     """Write `grid` to `path` atomically (a reader sees the old file or the whole new one). Returns bytes written."""
-    data = encode(grid, packed_planes)
+    data = encode(grid)
     write_atomic(Path(path), data)
     return len(data)
 
 
 def load(path) -> VoxelGrid:
     """Read a .vox file. Raises InputFileError (missing, unreadable) or VoxFileError (damaged)."""
-    path = Path(path)
+    return decode(_read(path), str(path))
+
+
+def _read(path) -> bytes:
     try:
-        data = path.read_bytes()
+        return Path(path).read_bytes()
     except FileNotFoundError:
         raise InputFileError(f"{path}: no such file") from None
+    except IsADirectoryError:
+        raise InputFileError(f"{path}: is a directory, not a .vox file") from None
     except OSError as exc:
         raise InputFileError(f"{path}: cannot read ({exc.strerror})") from None
-    return decode(data, str(path))
 
 
 def read_header(path) -> dict:
-    """The header alone, after verifying the whole file's checksum."""
-    return decode(Path(path).read_bytes(), str(path)).meta
+    """The whole header, after verifying the file's checksum (planes are not unpacked)."""
+    data = _read(path)
+    _verify(data, str(path))
+    header_len = _PREFIX.unpack_from(data)[2]
+    return json.loads(data[_PREFIX.size:_PREFIX.size + header_len])
 
 
 def write_atomic(path: Path, data: bytes) -> None:

@@ -21,10 +21,12 @@ class Part:
 
     path: mesh file (anything trimesh reads: OBJ, PLY, STL, GLB, OFF, ...).
     transform: 4 × 4 homogeneous matrix from the file's coordinates to the scene's [m].
+    fluid_inside: a tank: the mesh's inside is free space and everything around it (up to the container) solid.
     """
 
     path: Path
     transform: tuple = tuple(map(tuple, np.eye(4)))
+    fluid_inside: bool = False
 
 
 @dataclasses.dataclass(frozen=True)
@@ -54,7 +56,7 @@ def read_mesh(path: Path) -> trimesh.Trimesh:
         raise InputFileError(f"{path}: unknown mesh format '.{suffix}'; readable: "
                              + ", ".join(sorted(trimesh.available_formats())))
     try:
-        loaded = trimesh.load(path, force="mesh", process=False)
+        loaded = trimesh.load(path, force="mesh", process=False, skip_materials=True)
     except Exception as exc:  # trimesh raises many kinds; all mean "this file cannot be read"
         raise InputFileError(f"{path}: cannot read as .{suffix}: {exc}") from None
     if not isinstance(loaded, trimesh.Trimesh) or len(loaded.faces) == 0:
@@ -87,7 +89,7 @@ def _clean(mesh: trimesh.Trimesh, name: str) -> tuple[trimesh.Trimesh, dict]:
         "merged_vertices": int(before - len(mesh.vertices)),
         "dropped_degenerate_faces": int(faces_before - len(mesh.faces)),
         "watertight": bool(mesh.is_watertight),
-        "open_edges": int(_open_edge_count(mesh)),
+        **_edge_counts(mesh),
     }
     if mesh.is_watertight and mesh.volume < 0:
         mesh.invert()  # inside-out closed mesh: flip so normals point out
@@ -95,10 +97,10 @@ def _clean(mesh: trimesh.Trimesh, name: str) -> tuple[trimesh.Trimesh, dict]:
     return mesh, info
 
 
-def _open_edge_count(mesh: trimesh.Trimesh) -> int:
-    edges = np.sort(mesh.edges, axis=1)
-    _, counts = np.unique(edges, axis=0, return_counts=True)
-    return int(np.count_nonzero(counts != 2))
+def _edge_counts(mesh: trimesh.Trimesh) -> dict:
+    """Edges used by one triangle (holes) and by more than two (non-manifold, e.g. pinched)."""
+    _, counts = np.unique(mesh.edges_sorted, axis=0, return_counts=True)
+    return {"open_edges": int(np.count_nonzero(counts == 1)), "nonmanifold_edges": int(np.count_nonzero(counts > 2))}
 
 
 def _to_manifold(mesh: trimesh.Trimesh):
@@ -107,15 +109,43 @@ def _to_manifold(mesh: trimesh.Trimesh):
     return solid if solid.status() == manifold3d.Error.NoError else None
 
 
-def build_soup(parts: list[Part]) -> Soup:
-    """Load every part, repair it, union the closed ones, keep the open ones as surfaces."""
-    closed, open_meshes, infos = [], [], []
+def load_parts(parts: list[Part]) -> list[tuple[Part, trimesh.Trimesh, dict]]:
+    """Read, place and clean every part (world coordinates)."""
+    loaded = []
     for part in parts:
         mesh = read_mesh(part.path)
         mesh.apply_transform(np.asarray(part.transform, dtype=np.float64))
         mesh, info = _clean(mesh, part.path.name)
+        loaded.append((part, mesh, info))
+    return loaded
+
+
+def parts_bounds(loaded) -> np.ndarray:
+    """(2, 3) box around all loaded parts [m]."""
+    return np.array([np.min([m.bounds[0] for _, m, _ in loaded], axis=0),
+                     np.max([m.bounds[1] for _, m, _ in loaded], axis=0)])
+
+
+def build_soup(loaded, container=None) -> Soup:
+    """Union the closed parts with manifold3d, keep the open ones as surfaces.
+
+    container: (lower, upper) box [m] that bounds the solid around tanks (parts with fluid_inside); it should
+    reach beyond the grid so that the voxels outside a tank are all solid.
+    """
+    closed, open_meshes, infos = [], [], []
+    for part, mesh, info in loaded:
         solid = _to_manifold(mesh) if info["watertight"] else None
         info["closed_solid"] = solid is not None
+        if part.fluid_inside:
+            if solid is None:
+                raise GeometryError(f"{info['name']}: a tank (fluid = \"inside\") must be a closed mesh; "
+                                    f"it has {info['open_edges']} open edges")
+            if container is None:
+                raise ValueError("tanks need a container box")
+            lower, upper = (np.asarray(c, dtype=np.float64) for c in container)
+            box = manifold3d.Manifold.cube(tuple(upper - lower)).translate(tuple(lower))
+            solid = box - solid
+            info["tank"] = True
         (closed.append(solid) if solid is not None else open_meshes.append(mesh))
         infos.append(info)
 

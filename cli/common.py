@@ -1,0 +1,73 @@
+"""What both command groups share: quiet Warp, user errors as one line and an exit code, a stage progress bar."""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import sys
+import warnings
+
+import click
+
+from voxelizer.errors import EXIT_CODES, VoxsphError
+
+
+def quiet_warp() -> None:
+    """Warp prints its banner and module loads on stdout, which would spoil --json."""
+    import warp as wp
+
+    wp.config.quiet = True  # Warp < 1.19
+    if hasattr(wp, "LOG_WARNING"):
+        wp.config.log_level = wp.LOG_WARNING
+
+
+def exit_codes_epilog() -> str:
+    return "Exit codes: " + "; ".join(f"{code} {what}" for code, what in sorted(EXIT_CODES.items()))
+
+
+@contextlib.contextmanager
+def user_errors():
+    """Turn library errors into `error: ...` on stderr and their exit code; warnings into `warning: ...`."""
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        try:
+            yield
+        except VoxsphError as exc:
+            _flush(caught)
+            click.echo(f"error: {exc}", err=True)
+            sys.exit(exc.exit_code)
+        except KeyboardInterrupt:
+            click.echo("interrupted", err=True)
+            sys.exit(130)
+        _flush(caught)
+
+
+def _flush(caught) -> None:
+    for w in caught:
+        if not issubclass(w.category, DeprecationWarning):
+            click.echo(f"warning: {w.message}", err=True)
+    caught.clear()
+
+
+class StageBar:
+    """A progress bar over named stages on stderr; silent when stderr is not a terminal."""
+
+    def __init__(self, total: int):
+        from tqdm import tqdm
+
+        self._bar = tqdm(total=total, file=sys.stderr, disable=not sys.stderr.isatty(), leave=False,
+                         bar_format="{desc} |{bar}| {n_fmt}/{total_fmt} [{elapsed}]")
+        self._started = False
+
+    def __call__(self, name: str) -> None:
+        if self._started:
+            self._bar.update(1)
+        self._started = True
+        self._bar.set_description_str(name)
+
+    def close(self) -> None:
+        self._bar.close()
+
+
+def print_json(data) -> None:
+    click.echo(json.dumps(data, indent=2, sort_keys=True))

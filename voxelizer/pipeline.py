@@ -1,0 +1,200 @@
+"""One call from inputs to a cached .vox file: key, cache lookup, geometry, device voxelization, file.
+
+The key hashes everything that determines the result, so the same inputs never voxelize twice and any change
+(a mesh byte, a transform, the grid, the method, the format) gives a new key.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import time
+import warnings
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+import trimesh
+import warp as wp
+
+from . import __version__, cache, fileformat, geometry, methods
+from .errors import InputFileError, VoxFileError
+from .grid import DEFAULT_MARGIN_VOXELS, GridSpec, VoxelGrid, fit_grid
+from .scene import Scene
+
+DEFAULT_RESOLUTION = 128
+
+
+@dataclasses.dataclass(frozen=True)
+class Request:
+    """What to voxelize and on which grid.
+
+    parts: the static objects. method: a name in methods.METHODS.
+    resolution: voxels along the longest side, or voxel_size [m]; one of the two.
+    domain: (lower, upper) [m] the grid must cover exactly (a scene's walls), or None to fit the parts.
+    include: more boxes (lower, upper) [m] the grid must cover, e.g. the fluid blocks.
+    """
+
+    parts: tuple
+    method: str = "conservative"
+    resolution: int | None = None
+    voxel_size: float | None = None
+    domain: tuple | None = None
+    include: tuple = ()
+    margin: int = DEFAULT_MARGIN_VOXELS
+
+
+def request_for_mesh(path, *, resolution=None, voxel_size=None, method="conservative") -> Request:
+    if resolution is None and voxel_size is None:
+        resolution = DEFAULT_RESOLUTION
+    return Request((geometry.Part(Path(path)),), method, resolution, voxel_size)
+
+
+def request_for_scene(scene: Scene, *, resolution=None, voxel_size=None, method="conservative") -> Request:
+    """The scene's grid: its domain (or its objects and fluid with a margin) at its voxel size, unless overridden."""
+    if resolution is None and voxel_size is None:
+        voxel_size = scene.default_voxel_size()
+    parts = tuple(geometry.Part(o.mesh, o.transform, o.fluid == "inside") for o in scene.objects)
+    include = tuple((b.lower, b.upper) for b in scene.fluid)
+    return Request(parts, method, resolution, voxel_size, scene.domain, include,
+                   margin=0 if scene.domain else DEFAULT_MARGIN_VOXELS)
+
+
+def request_key(request: Request) -> str:
+    """Content hash of everything that determines the file."""
+    parts = []
+    for part in request.parts:
+        try:
+            digest = hashlib.sha256(Path(part.path).read_bytes()).hexdigest()
+        except FileNotFoundError:
+            raise InputFileError(f"{part.path}: no such file") from None
+        except OSError as exc:
+            raise InputFileError(f"{part.path}: cannot read ({exc.strerror})") from None
+        parts.append([digest, np.asarray(part.transform, dtype=np.float64).round(12).tolist(), part.fluid_inside])
+    if request.method not in methods.METHODS:
+        raise ValueError(f"unknown method {request.method!r}")
+    content = {
+        "format": fileformat.FORMAT_VERSION, "tool": __version__, "method": request.method,
+        "method_version": methods.METHOD_VERSION[request.method], "resolution": request.resolution,
+        "voxel_size": request.voxel_size, "domain": request.domain, "include": request.include,
+        "margin": request.margin, "parts": parts,
+    }
+    return hashlib.sha256(json.dumps(content, sort_keys=True).encode()).hexdigest()[:32]
+
+
+@dataclasses.dataclass
+class Outcome:
+    """The result of `voxelize`: where the file is and what it holds."""
+
+    path: Path
+    key: str
+    cache_hit: bool
+    summary: dict
+
+
+def _grid_for(request: Request, loaded) -> GridSpec:
+    if request.domain is not None:
+        lower, upper = request.domain
+    else:
+        boxes = [geometry.parts_bounds(loaded)] if loaded else []
+        boxes += [np.array(box, dtype=np.float64) for box in request.include]
+        lower, upper = np.min([b[0] for b in boxes], axis=0), np.max([b[1] for b in boxes], axis=0)
+    return fit_grid(lower, upper, voxel_size=request.voxel_size, resolution=request.resolution, margin=request.margin)
+
+
+def build(request: Request, device=None, on_stage: Callable[[str], None] = lambda name: None):
+    """Voxelize without touching the cache. Returns (GridSpec, header meta, packed planes, times [s])."""
+    times = {}
+    start = time.perf_counter()
+    on_stage("reading meshes")
+    loaded = geometry.load_parts(list(request.parts))
+    spec = _grid_for(request, loaded)
+    times["read"] = time.perf_counter() - start
+    on_stage("repairing and joining")
+    start = time.perf_counter()
+    pad = 2 * spec.voxel_size  # the solid around a tank reaches past the grid: no wall at the grid's edge
+    container = (np.asarray(spec.origin) - pad, np.asarray(spec.origin) + np.asarray(spec.shape) * spec.voxel_size + pad)
+    soup = geometry.build_soup(loaded, container)
+    times["repair"] = time.perf_counter() - start
+    on_stage(f"voxelizing {spec.shape[0]}×{spec.shape[1]}×{spec.shape[2]} ({request.method})")
+    result = methods.voxelize_soup(soup, spec, request.method, device)
+    times.update(result.times)
+    device_name = wp.get_device(device).name
+    meta = {
+        "method": request.method, "method_version": methods.METHOD_VERSION[request.method],
+        "tool_version": __version__, "warp_version": wp.__version__, "trimesh_version": trimesh.__version__,
+        "device": device_name, "counts": result.counts, "repair": soup.report,
+    }
+    return spec, meta, result.packed, times
+
+
+def build_grid(request: Request, device=None) -> VoxelGrid:
+    """Voxelize in memory, bypassing cache and files (tests, benchmarks, notebooks)."""
+    spec, meta, packed, _ = build(request, device)
+    planes = {name: fileformat.unpack_bits(raw, spec.shape) for name, raw in packed.items()}
+    return VoxelGrid(spec, planes["boundary"], planes["interior"], meta)
+
+
+def voxelize(request: Request, *, cache_directory=None, output=None, device=None, use_cache=True,
+             on_stage: Callable[[str], None] = lambda name: None) -> Outcome:
+    """The .vox file for `request`: from the cache when it holds a valid one, else built (and cached).
+
+    output: also write the file there (atomically). A damaged cached file is rebuilt with a warning.
+    """
+    if not use_cache and output is None:
+        raise ValueError("without the cache an output path is needed")
+    key = request_key(request)
+    directory = cache.cache_dir(cache_directory)
+    target = cache.cached_path(directory, key) if use_cache else Path(output)
+    start = time.perf_counter()
+    with cache.build_lock(directory, key) if use_cache else _nothing():
+        if use_cache and target.exists():
+            try:
+                header = fileformat.read_header(target)
+                summary = _summary(header, target, key, hit=True, times={"cache_lookup": time.perf_counter() - start})
+                _copy_out(target, output)
+                return Outcome(target, key, True, summary)
+            except VoxFileError as exc:
+                warnings.warn(f"cached voxel file is damaged, rebuilding it: {exc}", stacklevel=2)
+        spec, meta, packed, times = build(request, device, on_stage)
+        on_stage("writing")
+        write_start = time.perf_counter()
+        meta["scene_key"] = key
+        data = fileformat.encode_packed(spec, meta, packed)
+        fileformat.write_atomic(target, data)
+        size = len(data)
+        times["compress_write"] = time.perf_counter() - write_start
+        if use_cache:
+            _copy_out(target, output)
+        header = dict(meta, shape=list(spec.shape), origin=list(spec.origin), voxel_size=spec.voxel_size,
+                      planes=[{"raw_bytes": len(packed[n])} for n in fileformat.PLANES])
+        summary = _summary(header, target, key, hit=False, times=times)
+        summary["file_bytes"] = size
+        return Outcome(target, key, False, summary)
+
+
+def _copy_out(source: Path, output) -> None:
+    if output is not None and Path(output).resolve() != Path(source).resolve():
+        fileformat.write_atomic(Path(output), Path(source).read_bytes())
+
+
+class _nothing:
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        return False
+
+
+def _summary(header: dict, path: Path, key: str, hit: bool, times: dict) -> dict:
+    counts = header.get("counts", {})
+    return {
+        "path": str(path), "scene_key": key, "cache_hit": hit, "method": header.get("method"),
+        "shape": header["shape"], "origin": header["origin"], "voxel_size": header["voxel_size"],
+        **counts,
+        "raw_bytes": sum(p["raw_bytes"] for p in header["planes"]),
+        "file_bytes": path.stat().st_size if path.exists() else None,
+        "times_s": {k: round(v, 6) for k, v in times.items()},
+        "repair": header.get("repair", {}),
+    }

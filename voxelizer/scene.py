@@ -1,0 +1,180 @@
+"""Scene files (TOML): the static objects, the fluid blocks, the constants, the time span, the output.
+
+docs/scene-format.md lists every key. Unknown keys, wrong types and impossible values raise SceneError naming
+the key and what is allowed. The voxelizer reads [scene] and [[object]]; the simulator reads the rest.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import tomllib
+from pathlib import Path
+
+import numpy as np
+
+from .errors import InputFileError, SceneError
+
+FLUID_SIDES = ("outside", "inside")
+
+
+@dataclasses.dataclass(frozen=True)
+class SceneObject:
+    """A static mesh placed in the scene.
+
+    mesh: path of the mesh file. transform: 4 × 4, file coordinates to scene coordinates [m] (scale, then rotate
+    about x, y, z in that order, then translate). fluid: "outside" for an obstacle, "inside" for a tank whose
+    inside holds the fluid (everything outside it is then solid).
+    """
+
+    mesh: Path
+    transform: tuple
+    fluid: str = "outside"
+
+
+@dataclasses.dataclass(frozen=True)
+class FluidBlock:
+    """An axis-aligned box filled with particles at the scene's spacing. lower, upper [m]; velocity [m/s]."""
+
+    lower: tuple
+    upper: tuple
+    velocity: tuple = (0.0, 0.0, 0.0)
+
+
+@dataclasses.dataclass(frozen=True)
+class Scene:
+    """A whole scene file, validated. Units SI: m, s, kg/m³, Pa·s.
+
+    particle_spacing: lattice spacing of the fluid particles [m]; also sets the default voxel size.
+    voxel_size: voxel edge [m], or None to derive it from the particle spacing.
+    domain: (lower, upper) [m] walls of the simulation, or None to fit the objects and fluid with a margin.
+    physics, time, output: the simulator's sections as validated dicts (keys in docs/scene-format.md).
+    """
+
+    path: Path
+    text: str
+    name: str
+    particle_spacing: float
+    voxel_size: float | None
+    domain: tuple | None
+    objects: tuple
+    fluid: tuple
+    physics: dict
+    time: dict
+    output: dict
+
+    def default_voxel_size(self) -> float:
+        """One voxel per particle spacing: finer grids cost memory without stopping more particles."""
+        return self.voxel_size if self.voxel_size is not None else self.particle_spacing
+
+
+# key: (type check, description of what is allowed, default); None default = optional
+_NUMBER = (lambda v: isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v), "a number")
+_POSITIVE = (lambda v: _NUMBER[0](v) and v > 0, "a positive number")
+_NONNEG = (lambda v: _NUMBER[0](v) and v >= 0, "a number ≥ 0")
+_VEC3 = (lambda v: isinstance(v, list) and len(v) == 3 and all(_NUMBER[0](x) for x in v), "a list of 3 numbers")
+_STRING = (lambda v: isinstance(v, str) and v != "", "a non-empty string")
+_SCALE = (lambda v: _POSITIVE[0](v) or (_VEC3[0](v) and all(x > 0 for x in v)),
+          "a positive number or a list of 3 positive numbers")
+_SIDE = (lambda v: v in FLUID_SIDES, "one of " + ", ".join(f'"{s}"' for s in FLUID_SIDES))
+_BOX = (lambda v: isinstance(v, dict) and set(v) == {"min", "max"} and _VEC3[0](v["min"]) and _VEC3[0](v["max"])
+        and all(a < b for a, b in zip(v["min"], v["max"])), "a table {min = [x, y, z], max = [x, y, z]} with min < max")
+
+SCHEMA = {
+    "scene": {"name": (_STRING, None), "description": ((lambda v: isinstance(v, str), "a string"), ""),
+              "particle_spacing": (_POSITIVE, None), "voxel_size": (_POSITIVE, None), "domain": (_BOX, None)},
+    "object": {"mesh": (_STRING, None), "scale": (_SCALE, 1.0), "rotate_deg": (_VEC3, [0.0, 0.0, 0.0]),
+               "translate": (_VEC3, [0.0, 0.0, 0.0]), "fluid": (_SIDE, "outside")},
+    "fluid": {"min": (_VEC3, None), "max": (_VEC3, None), "velocity": (_VEC3, [0.0, 0.0, 0.0])},
+    "physics": {"rest_density": (_POSITIVE, 1000.0), "viscosity": (_NONNEG, 1.0e-3), "gravity": (_VEC3, [0.0, -9.81, 0.0]),
+                "stiffness": (_POSITIVE, None), "sound_speed": (_POSITIVE, None),
+                "smoothing_ratio": (_POSITIVE, 2.0)},
+    "time": {"end": (_POSITIVE, 1.0), "output_rate": (_POSITIVE, 30.0), "dt": (_POSITIVE, None), "cfl": (_POSITIVE, 0.4)},
+    "output": {"path": (_STRING, None)},
+}
+_REQUIRED = {"scene": ("particle_spacing",), "object": ("mesh",), "fluid": ("min", "max")}
+_ARRAYS = ("object", "fluid")  # [[object]] and [[fluid]] are arrays of tables
+
+
+def _section(raw, name: str, where: str) -> dict:
+    if not isinstance(raw, dict):
+        raise SceneError(f"{where}: [{name}] must be a table")
+    schema = SCHEMA[name]
+    unknown = sorted(set(raw) - set(schema))
+    if unknown:
+        raise SceneError(f"{where}: unknown key '{unknown[0]}' in [{name}]; allowed: {', '.join(schema)}")
+    out = {}
+    for key, ((check, allowed), default) in schema.items():
+        if key in raw:
+            if not check(raw[key]):
+                raise SceneError(f"{where}: [{name}] {key} = {raw[key]!r} is not {allowed}")
+            out[key] = raw[key]
+        elif key in _REQUIRED.get(name, ()):
+            raise SceneError(f"{where}: [{name}] needs '{key}' ({allowed})")
+        else:
+            out[key] = default
+    return out
+
+
+def transform_matrix(scale, rotate_deg, translate) -> np.ndarray:
+    """4 × 4: scale, then rotate about x, y, z (degrees, in that order), then translate."""
+    s = np.diag(np.append(np.broadcast_to(np.asarray(scale, dtype=np.float64), 3), 1.0))
+    r = np.eye(4)
+    for axis, angle in enumerate(np.radians(rotate_deg)):
+        c, n = math.cos(angle), math.sin(angle)
+        b, d = (axis + 1) % 3, (axis + 2) % 3
+        rot = np.eye(4)
+        rot[b, b], rot[b, d], rot[d, b], rot[d, d] = c, -n, n, c
+        r = rot @ r
+    t = np.eye(4)
+    t[:3, 3] = translate
+    return t @ r @ s
+
+
+def load_scene(path) -> Scene:
+    """Read and validate a scene file. Raises InputFileError or SceneError."""
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except FileNotFoundError:
+        raise InputFileError(f"{path}: no such scene file") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise InputFileError(f"{path}: cannot read: {exc}") from None
+    try:
+        raw = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise SceneError(f"{path}: not valid TOML: {exc}") from None
+    where = str(path)
+    unknown = sorted(set(raw) - set(SCHEMA))
+    if unknown:
+        raise SceneError(f"{where}: unknown section '{unknown[0]}'; allowed: {', '.join(SCHEMA)}")
+    if "scene" not in raw:
+        raise SceneError(f"{where}: needs a [scene] table with particle_spacing")
+    if "object" not in raw and "fluid" not in raw:
+        raise SceneError(f"{where}: needs at least one [[object]] or [[fluid]]")
+    for name in _ARRAYS:
+        if name in raw and not (isinstance(raw[name], list) and raw[name]):
+            raise SceneError(f"{where}: '{name}' must be an array of tables, written [[{name}]]")
+    scene = _section(raw["scene"], "scene", where)
+    objects = []
+    for n, entry in enumerate(raw.get("object", [])):
+        obj = _section(entry, "object", f"{where}: object {n + 1}")
+        mesh = (path.parent / obj["mesh"]).resolve()
+        if not mesh.is_file():
+            raise SceneError(f"{where}: object {n + 1}: mesh '{obj['mesh']}' not found (looked for {mesh})")
+        matrix = transform_matrix(obj["scale"], obj["rotate_deg"], obj["translate"])
+        objects.append(SceneObject(mesh, tuple(map(tuple, matrix)), obj["fluid"]))
+    blocks = []
+    for n, entry in enumerate(raw.get("fluid", [])):
+        block = _section(entry, "fluid", f"{where}: fluid {n + 1}")
+        if not all(a < b for a, b in zip(block["min"], block["max"])):
+            raise SceneError(f"{where}: fluid {n + 1}: min {block['min']} must be below max {block['max']} on every axis")
+        blocks.append(FluidBlock(tuple(block["min"]), tuple(block["max"]), tuple(block["velocity"])))
+    domain = scene["domain"]
+    return Scene(
+        path=path, text=text, name=scene["name"] or path.stem, particle_spacing=float(scene["particle_spacing"]),
+        voxel_size=scene["voxel_size"], domain=(tuple(domain["min"]), tuple(domain["max"])) if domain else None,
+        objects=tuple(objects), fluid=tuple(blocks),
+        physics=_section(raw.get("physics", {}), "physics", where), time=_section(raw.get("time", {}), "time", where),
+        output=_section(raw.get("output", {}), "output", where),
+    )

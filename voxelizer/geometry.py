@@ -56,12 +56,21 @@ def read_mesh(path: Path) -> trimesh.Trimesh:
         raise InputFileError(f"{path}: unknown mesh format '.{suffix}'; readable: "
                              + ", ".join(sorted(trimesh.available_formats())))
     try:
-        loaded = trimesh.load(path, force="mesh", process=False, skip_materials=True)
+        scene = trimesh.load(path, force="scene", process=False)
     except Exception as exc:  # trimesh raises many kinds; all mean "this file cannot be read"
         raise InputFileError(f"{path}: cannot read as .{suffix}: {exc}") from None
-    if not isinstance(loaded, trimesh.Trimesh) or len(loaded.faces) == 0:
+    # Geometry only, placed by the file's own scene graph; materials and textures are not needed.
+    pieces = []
+    for node in scene.graph.nodes_geometry:
+        matrix, name = scene.graph[node]
+        geom = scene.geometry[name]
+        if isinstance(geom, trimesh.Trimesh) and len(geom.faces):
+            piece = trimesh.Trimesh(geom.vertices, geom.faces, process=False)
+            piece.apply_transform(matrix)
+            pieces.append(piece)
+    if not pieces:
         raise GeometryError(f"{path}: the file holds no triangles")
-    return loaded
+    return pieces[0] if len(pieces) == 1 else trimesh.util.concatenate(pieces)
 
 
 def _clean(mesh: trimesh.Trimesh, name: str) -> tuple[trimesh.Trimesh, dict]:

@@ -91,13 +91,16 @@ def _clean(mesh: trimesh.Trimesh, name: str) -> tuple[trimesh.Trimesh, dict]:
         axis = "xyz"[int(np.argmin(extent))]
         raise GeometryError(f"{name}: the mesh is flat (zero extent along {axis}) and encloses no volume; "
                             "give walls a thickness")
-    trimesh.repair.fix_winding(mesh)
+    consistent = bool(mesh.is_winding_consistent)
+    if not consistent:
+        trimesh.repair.fix_winding(mesh)
     info = {
         "name": name,
         "triangles": int(len(mesh.faces)),
         "merged_vertices": int(before - len(mesh.vertices)),
         "dropped_degenerate_faces": int(faces_before - len(mesh.faces)),
         "watertight": bool(mesh.is_watertight),
+        "fixed_winding": not consistent,
         **_edge_counts(mesh),
     }
     if mesh.is_watertight and mesh.volume < 0:
@@ -112,10 +115,20 @@ def _edge_counts(mesh: trimesh.Trimesh) -> dict:
     return {"open_edges": int(np.count_nonzero(counts == 1)), "nonmanifold_edges": int(np.count_nonzero(counts > 2))}
 
 
-def _to_manifold(mesh: trimesh.Trimesh):
+def _to_manifold(mesh: trimesh.Trimesh, info: dict):
+    """A closed mesh as a manifold, its overlapping shells unioned (their buried faces are not boundary)."""
     solid = manifold3d.Manifold(manifold3d.Mesh64(vert_properties=np.asarray(mesh.vertices, np.float64),
                                                   tri_verts=np.asarray(mesh.faces, np.uint64)))
-    return solid if solid.status() == manifold3d.Error.NoError else None
+    if solid.status() != manifold3d.Error.NoError:
+        return None
+    shells = solid.decompose()
+    info["shells"] = len(shells)
+    # Outward shells may overlap: union them. Inner shells (sealed voids, negative volume) depend on what
+    # encloses them, so a mesh with any is kept as it is; the winding number still decides its inside.
+    if len(shells) > 1 and all(shell.volume() > 0 for shell in shells):
+        solid = manifold3d.Manifold.batch_boolean(shells, manifold3d.OpType.Add)
+        info["unioned_shells"] = True
+    return solid
 
 
 def load_parts(parts: list[Part]) -> list[tuple[Part, trimesh.Trimesh, dict]]:
@@ -143,7 +156,7 @@ def build_soup(loaded, container=None) -> Soup:
     """
     closed, open_meshes, infos = [], [], []
     for part, mesh, info in loaded:
-        solid = _to_manifold(mesh) if info["watertight"] else None
+        solid = _to_manifold(mesh, info) if info["watertight"] else None
         info["closed_solid"] = solid is not None
         if part.fluid_inside:
             if solid is None:

@@ -33,7 +33,7 @@ from voxelizer.grid import fit_grid  # noqa: E402
 
 MESHES = {"dragon_50k": ROOT / "scenes/meshes/dragon_50k.obj",
           "armadillo_86k": ROOT / "tests/data/meshes/armadillo_86k.obj"}
-DEVICE_STAGES = ("upload", "crossings", "classify", "subdivide", "surface", "combine", "pack", "download")
+DEVICE_STAGES = ("upload", "crossings", "classify", "surface", "combine", "pack", "download")
 
 
 def time_ours(soup, spec, method, device, repeat):

@@ -235,36 +235,113 @@ def box_triangle_separation(v0: wp.vec3d, v1: wp.vec3d, v2: wp.vec3d) -> wp.floa
     return sep
 
 
+@wp.func
+def dominant_axis(n: wp.vec3d) -> int:
+    ax = wp.abs(n[0])
+    ay = wp.abs(n[1])
+    az = wp.abs(n[2])
+    if ax >= ay and ax >= az:
+        return 0
+    if ay >= az:
+        return 1
+    return 2
+
+
+@wp.func
+def touch_range(lo: wp.float64, hi: wp.float64, n: int) -> wp.vec2i:
+    """Voxels i whose closed box [i, i+1] meets [lo, hi], clipped to [0, n)."""
+    return wp.vec2i(wp.max(int(wp.ceil(lo)) - 1, 0), wp.min(int(wp.floor(hi)), n - 1))
+
+
+@wp.func
+def surface_footprint(v0: wp.vec3d, v1: wp.vec3d, v2: wp.vec3d, shape: wp.vec3i) -> wp.vec4i:
+    """The triangle's columns along its dominant normal axis: (first a, first b, count a, count b)."""
+    c = dominant_axis(wp.cross(v1 - v0, v2 - v0))
+    a = (c + 1) % 3
+    b = (c + 2) % 3
+    ra = touch_range(wp.min(wp.min(v0[a], v1[a]), v2[a]), wp.max(wp.max(v0[a], v1[a]), v2[a]), shape[a])
+    rb = touch_range(wp.min(wp.min(v0[b], v1[b]), v2[b]), wp.max(wp.max(v0[b], v1[b]), v2[b]), shape[b])
+    return wp.vec4i(ra[0], rb[0], wp.max(ra[1] - ra[0] + 1, 0), wp.max(rb[1] - rb[0] + 1, 0))
+
+
 @wp.kernel
-def mark_surface(verts: wp.array(dtype=wp.vec3d), tris: wp.array(dtype=wp.vec3i), nx: int, ny: int, nz: int,
-                 touches_open: wp.array(dtype=wp.uint8), touches_closed: wp.array(dtype=wp.uint8)):
-    """The conservative shell: every voxel triangle tid passes through (open interior) or touches (closed box)."""
+def count_surface_columns(verts: wp.array(dtype=wp.vec3d), tris: wp.array(dtype=wp.vec3i), shape: wp.vec3i,
+                          counts: wp.array(dtype=wp.int32)):
+    """Columns each triangle covers along its dominant axis: the work of `mark_surface`, one thread a column."""
     t = wp.tid()
+    tri = tris[t]
+    f = surface_footprint(verts[tri[0]], verts[tri[1]], verts[tri[2]], shape)
+    counts[t] = f[2] * f[3]
+
+
+@wp.func
+def owner_of(offsets: wp.array(dtype=wp.int32), n: int, item: int) -> int:
+    """The last t with offsets[t] <= item (binary search over the exclusive scan)."""
+    lo = int(0)
+    hi = n - 1
+    while lo < hi:
+        mid = (lo + hi + 1) / 2
+        if offsets[mid] <= item:
+            lo = mid
+        else:
+            hi = mid - 1
+    return lo
+
+
+@wp.kernel
+def mark_surface(verts: wp.array(dtype=wp.vec3d), tris: wp.array(dtype=wp.vec3i), offsets: wp.array(dtype=wp.int32),
+                 ntris: int, shape: wp.vec3i, touches_open: wp.array(dtype=wp.uint8),
+                 touches_closed: wp.array(dtype=wp.uint8)):
+    """The conservative shell, one thread per (triangle, column along its dominant axis): every voxel the
+    triangle passes through (open interior) or touches (closed box). Along a dominant axis the plane spans at most
+    a few voxels per column, so every thread does about the same small work whatever the triangle's size."""
+    item = wp.tid()
+    t = owner_of(offsets, ntris, item)
     tri = tris[t]
     v0 = verts[tri[0]]
     v1 = verts[tri[1]]
     v2 = verts[tri[2]]
-    lo = wp.min(wp.min(v0, v1), v2)
-    hi = wp.max(wp.max(v0, v1), v2)
-    # voxels whose closed box [i, i+1] meets [lo, hi]
-    i0 = wp.max(int(wp.ceil(lo[0])) - 1, 0)
-    j0 = wp.max(int(wp.ceil(lo[1])) - 1, 0)
-    k0 = wp.max(int(wp.ceil(lo[2])) - 1, 0)
-    i1 = wp.min(int(wp.floor(hi[0])), nx - 1)
-    j1 = wp.min(int(wp.floor(hi[1])), ny - 1)
-    k1 = wp.min(int(wp.floor(hi[2])), nz - 1)
+    f = surface_footprint(v0, v1, v2, shape)
+    q = item - offsets[t]
+    n = wp.cross(v1 - v0, v2 - v0)
+    c = dominant_axis(n)
+    a = (c + 1) % 3
+    b = (c + 2) % 3
+    ia = f[0] + q / f[3]
+    ib = f[1] + q - (q / f[3]) * f[3]
+    # the plane's extent along c over the column's square, widened past rounding: the SAT test decides exactly
+    lo_c = wp.float64(1.0e300)
+    hi_c = wp.float64(-1.0e300)
+    for corner in range(4):
+        xa = wp.float64(ia + corner % 2)
+        xb = wp.float64(ib + corner / 2)
+        xc = v0[c] - (n[a] * (xa - v0[a]) + n[b] * (xb - v0[b])) / n[c]
+        lo_c = wp.min(lo_c, xc)
+        hi_c = wp.max(hi_c, xc)
+    lo_c = wp.max(lo_c, wp.min(wp.min(v0[c], v1[c]), v2[c])) - wp.float64(1.0e-6)
+    hi_c = wp.min(hi_c, wp.max(wp.max(v0[c], v1[c]), v2[c])) + wp.float64(1.0e-6)
+    rc = touch_range(lo_c, hi_c, shape[c])
     half = wp.float64(0.5)
-    for i in range(i0, i1 + 1):
-        for j in range(j0, j1 + 1):
-            for k in range(k0, k1 + 1):
-                centre = wp.vec3d(wp.float64(i) + half, wp.float64(j) + half, wp.float64(k) + half)
-                sep = box_triangle_separation(v0 - centre, v1 - centre, v2 - centre)
-                idx = (i * ny + j) * nz + k
-                # every writer stores the same value, so concurrent stores need no atomics
-                if sep < wp.float64(0.0):
-                    touches_open[idx] = wp.uint8(1)
-                elif sep == wp.float64(0.0):
-                    touches_closed[idx] = wp.uint8(1)
+    for ic in range(rc[0], rc[1] + 1):
+        i = ia
+        j = ib
+        k = ic
+        if c == 0:
+            i = ic
+            j = ia
+            k = ib
+        elif c == 1:
+            i = ib
+            j = ic
+            k = ia
+        centre = wp.vec3d(wp.float64(i) + half, wp.float64(j) + half, wp.float64(k) + half)
+        sep = box_triangle_separation(v0 - centre, v1 - centre, v2 - centre)
+        idx = (i * shape[1] + j) * shape[2] + k
+        # every writer stores the same value, so concurrent stores need no atomics
+        if sep < wp.float64(0.0):
+            touches_open[idx] = wp.uint8(1)
+        elif sep == wp.float64(0.0):
+            touches_closed[idx] = wp.uint8(1)
 
 
 @wp.kernel

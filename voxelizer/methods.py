@@ -13,7 +13,6 @@ import dataclasses
 import time
 
 import numpy as np
-import trimesh
 import warp as wp
 
 from . import kernels
@@ -24,8 +23,6 @@ from .grid import GridSpec
 METHODS = ("conservative", "paper")
 #: bumped whenever a method's output could change; part of the cache key
 METHOD_VERSION = {"conservative": 1, "paper": 1}
-#: longest triangle edge [voxels] in the surface pass; each triangle's thread loops over its bounding box
-SURFACE_MAX_EDGE_VOXELS = 4.0
 #: device bytes per voxel (state, two touch planes or paper boundary, two output planes) and per packed byte
 _BYTES_PER_VOXEL = 5
 _CROSSING_BYTES = 12
@@ -104,13 +101,27 @@ def _crossings(verts, tris, spec: GridSpec, axis: int, device):
               inputs=[verts, tris, axis, nb, nc, 0, counts], outputs=[counts, empty_f, empty_i])
     offsets = wp.empty_like(counts)
     wp.utils.array_scan(counts, offsets, inclusive=False)
-    total = int(offsets.numpy()[-1] + counts.numpy()[-1]) if nb * nc else 0
+    total = int(offsets[nb * nc - 1:].numpy()[0] + counts[nb * nc - 1:].numpy()[0]) if nb * nc else 0
     depth = wp.empty(max(total, 1), dtype=wp.float64, device=device)
     delta = wp.empty(max(total, 1), dtype=wp.int32, device=device)
     cursor = wp.zeros_like(counts)
     wp.launch(kernels.find_crossings, dim=tris.shape[0], device=device,
               inputs=[verts, tris, axis, nb, nc, 1, offsets], outputs=[cursor, depth, delta])
     return offsets, counts, depth, delta, nc
+
+
+def _mark_surface(verts, tris, spec: GridSpec, device, touches_open, touches_closed) -> None:
+    """One thread per (triangle, column along its dominant axis): balanced work for any triangle size."""
+    shape = wp.vec3i(*spec.shape)
+    ntris = tris.shape[0]
+    counts = wp.empty(ntris, dtype=wp.int32, device=device)
+    wp.launch(kernels.count_surface_columns, dim=ntris, device=device, inputs=[verts, tris, shape], outputs=[counts])
+    offsets = wp.empty_like(counts)
+    wp.utils.array_scan(counts, offsets, inclusive=False)
+    total = int(offsets[ntris - 1:].numpy()[0] + counts[ntris - 1:].numpy()[0])
+    if total:
+        wp.launch(kernels.mark_surface, dim=total, device=device, inputs=[verts, tris, offsets, ntris, shape],
+                  outputs=[touches_open, touches_closed])
 
 
 def _upload(vertices_index_space: np.ndarray, faces: np.ndarray, device):
@@ -147,13 +158,8 @@ def voxelize_soup(soup: Soup, spec: GridSpec, method: str = "conservative", devi
         stages.done("classify")
 
     if method == "conservative":
-        # small triangles keep the surface pass's per-thread loop short and the work balanced across threads
-        sv, sf = trimesh.remesh.subdivide_to_size(index_vertices, soup.faces, SURFACE_MAX_EDGE_VOXELS, max_iter=16)
-        surface_verts, surface_tris = _upload(sv, sf, device)
         touches_closed = wp.zeros(spec.count, dtype=wp.uint8, device=device)
-        stages.done("subdivide")
-        wp.launch(kernels.mark_surface, dim=surface_tris.shape[0], device=device,
-                  inputs=[surface_verts, surface_tris, nx, ny, nz], outputs=[boundary, touches_closed])
+        _mark_surface(verts, tris, spec, device, touches_open=boundary, touches_closed=touches_closed)
         stages.done("surface")
         touches_open = boundary
         boundary = wp.empty_like(state)

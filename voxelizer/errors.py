@@ -40,6 +40,12 @@ class VoxFileError(VoxsphError):
     exit_code = 7
 
 
+class SimulationError(VoxsphError):
+    """The simulation state became NaN or Inf; earlier frames are kept."""
+
+    exit_code = 8
+
+
 EXIT_CODES = {
     0: "success",
     1: "other error",
@@ -49,4 +55,5 @@ EXIT_CODES = {
     ResourceError.exit_code: "grid too large for this machine's memory",
     SceneError.exit_code: "scene file invalid (unknown key, wrong type, impossible value)",
     VoxFileError.exit_code: ".vox file damaged, truncated or of an unsupported version",
+    SimulationError.exit_code: "simulation unstable (NaN/Inf state; earlier frames kept)",
 }

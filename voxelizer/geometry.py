@@ -180,7 +180,7 @@ def build_soup(loaded, container=None) -> Soup:
             raise GeometryError("the closed parts enclose zero volume")
     pieces += [(np.asarray(m.vertices, np.float64), np.asarray(m.faces, np.int64)) for m in open_meshes]
 
-    vertices, faces, offset = [], [], 0
+    vertices, faces, offset = [np.zeros((0, 3))], [np.zeros((0, 3), np.int64)], 0
     for v, f in pieces:
         vertices.append(v)
         faces.append(f + offset)

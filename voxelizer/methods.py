@@ -114,6 +114,8 @@ def _mark_surface(verts, tris, spec: GridSpec, device, touches_open, touches_clo
     """One thread per (triangle, column along its dominant axis): balanced work for any triangle size."""
     shape = wp.vec3i(*spec.shape)
     ntris = tris.shape[0]
+    if ntris == 0:
+        return
     counts = wp.empty(ntris, dtype=wp.int32, device=device)
     wp.launch(kernels.count_surface_columns, dim=ntris, device=device, inputs=[verts, tris, shape], outputs=[counts])
     offsets = wp.empty_like(counts)

@@ -1,0 +1,162 @@
+"""The paper's collision detection (section 4.3) against the voxel file's solid bits, in Warp kernels.
+
+Particles go to voxel space (eq. 8). Each step marches every particle from its previous to its new position through
+every voxel the segment passes (an exact voxel traversal, Amanatides & Woo 1987) and stops at the first solid voxel;
+the normal is the gradient of the smoothed solid field there (eq. 9); the velocity loses its normal part (eq. 10);
+the new position follows from the projected velocity (eq. 11) and is itself marched. Voxels outside the grid count
+as solid: the grid's bounds are the domain's walls.
+"""
+
+import warp as wp
+
+NORMAL_RADIUS = wp.constant(2)  # voxels around the hit voxel summed in eq. 9
+BACKOFF = wp.constant(1.0e-3)  # voxels kept between a stopped particle and the solid face it reached
+
+
+@wp.struct
+class VoxelField:
+    """The .vox solid plane (boundary ∪ interior), bits packed along z as in the file, on the device.
+
+    bits: nx·ny·ceil(nz/8) bytes. dims: (nx, ny, nz). origin [m]; inv_size = 1 / voxel size [1/m]."""
+
+    bits: wp.array(dtype=wp.uint8)
+    dims: wp.vec3i
+    bytes_z: int
+    origin: wp.vec3
+    inv_size: float
+    size: float
+
+
+@wp.func
+def is_solid(f: VoxelField, i: int, j: int, k: int) -> bool:
+    if i < 0 or j < 0 or k < 0 or i >= f.dims[0] or j >= f.dims[1] or k >= f.dims[2]:
+        return True
+    byte = f.bits[(i * f.dims[1] + j) * f.bytes_z + k / 8]
+    return (int(byte) >> (k % 8)) & 1 == 1
+
+
+@wp.func
+def to_voxel_space(x: wp.vec3, f: VoxelField) -> wp.vec3:
+    """Eq. 8: world [m] to continuous voxel coordinates (voxel i spans [i, i+1))."""
+    return (x - f.origin) * f.inv_size
+
+
+@wp.func
+def solid_at(x: wp.vec3, f: VoxelField) -> bool:
+    p = to_voxel_space(x, f)
+    return is_solid(f, int(wp.floor(p[0])), int(wp.floor(p[1])), int(wp.floor(p[2])))
+
+
+@wp.func
+def first_solid_along(p0: wp.vec3, p1: wp.vec3, f: VoxelField) -> wp.vec4:
+    """March p0 → p1 (voxel space) through every voxel the segment passes; (t, hit voxel i, j, k) of the first solid
+    one, t ∈ [0, 1] the fraction where the segment enters it, or t = 2 when the whole segment is free."""
+    cell = wp.vec3i(int(wp.floor(p0[0])), int(wp.floor(p0[1])), int(wp.floor(p0[2])))
+    if is_solid(f, cell[0], cell[1], cell[2]):
+        return wp.vec4(0.0, float(cell[0]), float(cell[1]), float(cell[2]))
+    d = p1 - p0
+    step = wp.vec3i(0, 0, 0)
+    t_max = wp.vec3(1.0e30, 1.0e30, 1.0e30)
+    t_delta = wp.vec3(1.0e30, 1.0e30, 1.0e30)
+    for a in range(3):
+        if d[a] > 0.0:
+            step[a] = 1
+            t_max[a] = (float(cell[a] + 1) - p0[a]) / d[a]
+            t_delta[a] = 1.0 / d[a]
+        elif d[a] < 0.0:
+            step[a] = -1
+            t_max[a] = (float(cell[a]) - p0[a]) / d[a]
+            t_delta[a] = -1.0 / d[a]
+    # the segment crosses at most |d|₁ + 3 voxel faces
+    budget = int(wp.abs(d[0]) + wp.abs(d[1]) + wp.abs(d[2])) + 4
+    for _ in range(budget):
+        a = int(0)
+        if t_max[1] < t_max[a]:
+            a = 1
+        if t_max[2] < t_max[a]:
+            a = 2
+        t = t_max[a]
+        if t > 1.0:
+            break
+        cell[a] = cell[a] + step[a]
+        t_max[a] = t_max[a] + t_delta[a]
+        if is_solid(f, cell[0], cell[1], cell[2]):
+            return wp.vec4(t, float(cell[0]), float(cell[1]), float(cell[2]))
+    return wp.vec4(2.0, 0.0, 0.0, 0.0)
+
+
+@wp.func
+def solid_gradient(p: wp.vec3, hit: wp.vec3i, f: VoxelField) -> wp.vec3:
+    """Eq. 9: n = Σ_j voxel_j ∇W(|p − x_j|) over the solid voxels around the hit voxel (voxel space, support
+    NORMAL_RADIUS + ½); points into the solid."""
+    radius = float(NORMAL_RADIUS) + 0.5
+    n = wp.vec3(0.0)
+    for di in range(-NORMAL_RADIUS, NORMAL_RADIUS + 1):
+        for dj in range(-NORMAL_RADIUS, NORMAL_RADIUS + 1):
+            for dk in range(-NORMAL_RADIUS, NORMAL_RADIUS + 1):
+                i = hit[0] + di
+                j = hit[1] + dj
+                k = hit[2] + dk
+                if is_solid(f, i, j, k):
+                    d = p - wp.vec3(float(i) + 0.5, float(j) + 0.5, float(k) + 0.5)
+                    r = wp.length(d)
+                    if r < radius and r > 1.0e-6:
+                        q = radius - r
+                        n -= d * (q * q / r)  # spiky-shaped ∇W: -(h - r)² d / r
+    return n
+
+
+@wp.kernel
+def collide(x_prev: wp.array(dtype=wp.vec3), x: wp.array(dtype=wp.vec3), v: wp.array(dtype=wp.vec3), dt: float,
+            f: VoxelField, contacts: wp.array(dtype=wp.int32)):
+    """Swept collision of particle tid: stop at the first solid voxel between its previous and new position, slide
+    along the wall (eqs. 9-11); never leaves a particle inside a solid voxel."""
+    i = wp.tid()
+    p0 = to_voxel_space(x_prev[i], f)
+    p1 = to_voxel_space(x[i], f)
+    hit = first_solid_along(p0, p1, f)
+    if hit[0] > 1.0:
+        return
+    wp.atomic_add(contacts, 0, 1)
+    cell = wp.vec3i(int(hit[1]), int(hit[2]), int(hit[3]))
+    entry = p0 + (p1 - p0) * hit[0]
+    n = solid_gradient(entry, cell, f)
+    if wp.length_sq(n) < 1.0e-12:
+        # a symmetric neighbourhood: fall back to the direction of the step
+        n = p1 - p0
+    n_hat = wp.normalize(n)
+    vi = v[i]
+    v_slide = vi - n_hat * wp.dot(vi, n_hat)  # eq. 10
+    q1 = p0 + v_slide * (dt * f.inv_size)  # eq. 11, in voxel space
+    again = first_solid_along(p0, q1, f)
+    if again[0] <= 1.0:
+        # the slide enters a solid too (a corner): stop just before it; the velocity becomes what was travelled,
+        # so a particle pinned in a corner cannot store up speed it never moves with
+        length = wp.length(q1 - p0)
+        q1 = p0 + (q1 - p0) * wp.max(again[0] - BACKOFF / wp.max(length, 1.0e-9), 0.0)
+        v_slide = (q1 - p0) * (f.size / dt)
+    final = f.origin + q1 * f.size
+    if solid_at(final, f):
+        final = x_prev[i]  # rounding put it on a solid face: the previous position is free by induction
+        v_slide = wp.vec3(0.0)
+    x[i] = final
+    v[i] = v_slide
+
+
+@wp.kernel
+def count_inside_solid(x: wp.array(dtype=wp.vec3), f: VoxelField, inside_solid: wp.array(dtype=wp.int32)):
+    i = wp.tid()
+    if solid_at(x[i], f):
+        wp.atomic_add(inside_solid, 0, 1)
+
+
+@wp.kernel
+def point_sample_collide(x: wp.array(dtype=wp.vec3), x_prev: wp.array(dtype=wp.vec3), v: wp.array(dtype=wp.vec3),
+                         f: VoxelField, contacts: wp.array(dtype=wp.int32)):
+    """The failure the paper describes, kept for comparison: test only the new position; a particle that jumped a
+    thin wall in one step lands in free space behind it and is never stopped."""
+    i = wp.tid()
+    if solid_at(x[i], f):
+        wp.atomic_add(contacts, 0, 1)
+        x[i] = x_prev[i]
+        v[i] = wp.vec3(0.0)

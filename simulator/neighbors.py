@@ -1,0 +1,131 @@
+"""Neighbour search on uniform cells of edge h: the paper's linked lists, and a counting sort by cell.
+
+- "linked": the paper's "new neighbour linked list": each cell holds the head of a list, a particle is pushed by an
+  atomic exchange of its index into the head, and the old head becomes its `next`. No sorting, no reordering.
+- "sorted": a counting sort of particles by cell (count, scan, scatter); the particle state is then reordered so
+  that neighbours are near each other in memory, and cells along z form one contiguous run per (x, y) pair.
+
+Both fill the arrays once per step with fixed shapes (no allocation), so a CUDA graph can capture them.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import warp as wp
+
+from .sph_kernels import CellGrid, cell_index, cell_of
+
+METHODS = ("sorted", "linked")
+
+
+@wp.kernel
+def push_to_cell_lists(x: wp.array(dtype=wp.vec3), g: CellGrid, head: wp.array(dtype=wp.int32),
+                       next_in_cell: wp.array(dtype=wp.int32)):
+    """The paper's insert: atomically swap this particle in as the cell's head; the old head becomes its next."""
+    i = wp.tid()
+    next_in_cell[i] = wp.atomic_exch(head, cell_index(cell_of(x[i], g), g), i)
+
+
+@wp.kernel
+def count_per_cell(x: wp.array(dtype=wp.vec3), g: CellGrid, counts: wp.array(dtype=wp.int32),
+                   cell: wp.array(dtype=wp.int32), rank: wp.array(dtype=wp.int32)):
+    i = wp.tid()
+    c = cell_index(cell_of(x[i], g), g)
+    cell[i] = c
+    rank[i] = wp.atomic_add(counts, c, 1)
+
+
+@wp.kernel
+def reorder_by_cell(cell: wp.array(dtype=wp.int32), rank: wp.array(dtype=wp.int32),
+                    cell_start: wp.array(dtype=wp.int32), x: wp.array(dtype=wp.vec3), v: wp.array(dtype=wp.vec3),
+                    ids: wp.array(dtype=wp.int32), x_out: wp.array(dtype=wp.vec3), v_out: wp.array(dtype=wp.vec3),
+                    ids_out: wp.array(dtype=wp.int32)):
+    i = wp.tid()
+    dst = cell_start[cell[i]] + rank[i]
+    x_out[dst] = x[i]
+    v_out[dst] = v[i]
+    ids_out[dst] = ids[i]
+
+
+@wp.kernel
+def finish_cell_ranges(cell_start: wp.array(dtype=wp.int32), counts: wp.array(dtype=wp.int32),
+                       cell_end: wp.array(dtype=wp.int32)):
+    c = wp.tid()
+    cell_end[c] = cell_start[c] + counts[c]
+
+
+def make_cell_grid(lower, upper, h: float) -> CellGrid:
+    """Cells of edge h covering the box [lower, upper] [m]."""
+    g = CellGrid()
+    extent = np.asarray(upper, float) - np.asarray(lower, float)
+    g.origin = wp.vec3(*np.asarray(lower, float))
+    g.inv_size = 1.0 / h
+    g.dims = wp.vec3i(*[max(int(math.ceil(e / h)), 1) for e in extent])
+    return g
+
+
+class LinkedCells:
+    """Per-cell linked lists (the paper's). `arrays()` gives (head, next) for the *_linked SPH kernels."""
+
+    name = "linked"
+    reorders = False
+
+    def __init__(self, grid: CellGrid, n: int, device):
+        self.grid = grid
+        cells = grid.dims[0] * grid.dims[1] * grid.dims[2]
+        self.head = wp.empty(cells, dtype=wp.int32, device=device)
+        self.next = wp.empty(n, dtype=wp.int32, device=device)
+        self.device = device
+
+    def build(self, x, v, ids, x_out, v_out, ids_out):
+        """Fills the lists for positions x; leaves the state where it is (returns False: nothing reordered)."""
+        self.head.fill_(-1)
+        wp.launch(push_to_cell_lists, dim=x.shape[0], device=self.device, inputs=[x, self.grid],
+                  outputs=[self.head, self.next])
+        return False
+
+    def arrays(self):
+        return self.head, self.next
+
+
+class SortedCells:
+    """Counting sort by cell, then the state reordered by cell. `arrays()` gives (cell_start, cell_end)."""
+
+    name = "sorted"
+    reorders = True
+
+    def __init__(self, grid: CellGrid, n: int, device):
+        self.grid = grid
+        cells = grid.dims[0] * grid.dims[1] * grid.dims[2]
+        self.counts = wp.empty(cells, dtype=wp.int32, device=device)
+        self.cell_start = wp.empty(cells, dtype=wp.int32, device=device)
+        self.cell_end = wp.empty(cells, dtype=wp.int32, device=device)
+        self.cell = wp.empty(n, dtype=wp.int32, device=device)
+        self.rank = wp.empty(n, dtype=wp.int32, device=device)
+        self.device = device
+
+    def build(self, x, v, ids, x_out, v_out, ids_out):
+        """Sorts x, v, ids by cell into the *_out arrays (returns True: the caller swaps them in)."""
+        self.counts.zero_()
+        n = x.shape[0]
+        wp.launch(count_per_cell, dim=n, device=self.device, inputs=[x, self.grid],
+                  outputs=[self.counts, self.cell, self.rank])
+        wp.utils.array_scan(self.counts, self.cell_start, inclusive=False)
+        wp.launch(finish_cell_ranges, dim=self.counts.shape[0], device=self.device,
+                  inputs=[self.cell_start, self.counts], outputs=[self.cell_end])
+        wp.launch(reorder_by_cell, dim=n, device=self.device,
+                  inputs=[self.cell, self.rank, self.cell_start, x, v, ids], outputs=[x_out, v_out, ids_out])
+        return True
+
+    def arrays(self):
+        return self.cell_start, self.cell_end
+
+
+def make_neighbors(method: str, grid: CellGrid, n: int, device):
+    if method == "linked":
+        return LinkedCells(grid, n, device)
+    if method == "sorted":
+        return SortedCells(grid, n, device)
+    raise ValueError(f"unknown neighbour method {method!r}; known: {', '.join(METHODS)}")

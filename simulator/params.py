@@ -1,0 +1,105 @@
+"""Simulation parameters: what the scene says, and what derives from it, computed in one place."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+
+#: speed of sound over the largest expected flow speed: density errors stay near 1% (Mach 0.1, error ~ Ma²)
+SOUND_SPEED_FACTOR = 10.0
+#: time-step limits besides the CFL condition (Monaghan 1992; Morris et al. 1997)
+FORCE_FACTOR = 0.25
+VISCOUS_FACTOR = 0.125
+
+
+@dataclasses.dataclass(frozen=True)
+class SimParams:
+    """Everything the kernels need, SI units.
+
+    spacing: particle lattice spacing s [m]. h: smoothing length (kernel support radius) [m].
+    mass: particle mass [kg], calibrated so a full lattice neighbourhood sums to rest_density.
+    rest_density: ρ0 [kg/m³]. stiffness: k in p = k (ρ − ρ0) [m²/s²] (= c0²). sound_speed: c0 [m/s].
+    viscosity: μ [Pa·s]. gravity: [m/s²]. dt: time step [s]. dt_limit: the CFL/force/viscous bound [s].
+    fixed_dt: whether the scene fixed dt. frame_dt: simulated time between output frames [s]. end_time [s].
+    column_height: H [m], the tallest fluid column above the lowest point, which sets the expected speed √(2gH).
+    """
+
+    spacing: float
+    h: float
+    mass: float
+    rest_density: float
+    stiffness: float
+    sound_speed: float
+    viscosity: float
+    gravity: tuple
+    dt: float
+    dt_limit: float
+    fixed_dt: bool
+    frame_dt: float
+    end_time: float
+    column_height: float
+    cfl: float
+
+    def as_dict(self) -> dict:
+        return dataclasses.asdict(self)
+
+
+def w_poly6_numpy(r: np.ndarray, h: float) -> np.ndarray:
+    """Müller 2003 poly6 kernel (the same formula as the Warp function), for host-side calibration."""
+    q = np.clip(h * h - r * r, 0.0, None)
+    return 315.0 / (64.0 * math.pi * h**9) * q**3
+
+
+def lattice_mass(spacing: float, h: float, rest_density: float) -> float:
+    """Mass that makes Σ_j m W(r_ij) = ρ0 for a particle inside a full cubic lattice."""
+    reach = int(math.ceil(h / spacing))
+    offsets = np.arange(-reach, reach + 1) * spacing
+    grid = np.stack(np.meshgrid(offsets, offsets, offsets, indexing="ij"), axis=-1).reshape(-1, 3)
+    return rest_density / float(w_poly6_numpy(np.linalg.norm(grid, axis=1), h).sum())
+
+
+def time_step_limit(h: float, sound_speed: float, max_speed: float, viscosity: float, rest_density: float,
+                    gravity: float, cfl: float) -> float:
+    """The smallest of the CFL, body-force and viscous-diffusion limits [s]."""
+    limits = [cfl * h / (sound_speed + max_speed)]
+    if gravity > 0:
+        limits.append(FORCE_FACTOR * math.sqrt(h / gravity))
+    if viscosity > 0:
+        limits.append(VISCOUS_FACTOR * h * h * rest_density / viscosity)
+    return min(limits)
+
+
+def derive(scene, domain_lower: np.ndarray) -> SimParams:
+    """Parameters of `scene`; `domain_lower` is the grid's lower corner (the floor for the column height)."""
+    physics, timing = scene.physics, scene.time
+    spacing = scene.particle_spacing
+    h = physics["smoothing_ratio"] * spacing
+    rho0 = physics["rest_density"]
+    gravity = np.asarray(physics["gravity"], dtype=np.float64)
+    g = float(np.linalg.norm(gravity))
+    down = gravity / g if g > 0 else np.array([0.0, -1.0, 0.0])
+    tops = [max(float(np.dot(-down, corner)) for corner in _corners(b.lower, b.upper)) for b in scene.fluid]
+    floor = min(float(np.dot(-down, corner)) for corner in _corners(domain_lower, domain_lower))
+    column = max(tops, default=floor) - floor
+    expected_speed = max(math.sqrt(2.0 * g * column), max((np.linalg.norm(b.velocity) for b in scene.fluid), default=0))
+    if physics["stiffness"] is not None:
+        stiffness = physics["stiffness"]
+        sound_speed = math.sqrt(stiffness)
+    else:
+        sound_speed = physics["sound_speed"] or SOUND_SPEED_FACTOR * max(expected_speed, 1e-3)
+        stiffness = sound_speed**2
+    dt_limit = time_step_limit(h, sound_speed, expected_speed, physics["viscosity"], rho0, g, timing["cfl"])
+    dt = timing["dt"] if timing["dt"] is not None else dt_limit
+    frame_dt = 1.0 / timing["output_rate"]
+    return SimParams(spacing=spacing, h=h, mass=lattice_mass(spacing, h, rho0), rest_density=rho0,
+                     stiffness=stiffness, sound_speed=sound_speed, viscosity=physics["viscosity"],
+                     gravity=tuple(gravity.tolist()), dt=min(dt, frame_dt), dt_limit=dt_limit,
+                     fixed_dt=timing["dt"] is not None, frame_dt=frame_dt, end_time=timing["end"],
+                     column_height=column, cfl=timing["cfl"])
+
+
+def _corners(lower, upper):
+    lower, upper = np.asarray(lower, float), np.asarray(upper, float)
+    return [np.where([(n >> a) & 1 for a in range(3)], upper, lower) for n in range(8)]

@@ -1,0 +1,39 @@
+"""Fluid blocks to particles on a lattice at the scene's spacing; those that cannot start are removed and counted."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from voxelizer.grid import VoxelGrid
+
+
+def lattice(lower, upper, spacing: float) -> np.ndarray:
+    """Points lower + (i + ½)·s filling the box [lower, upper] [m], (N, 3) float64."""
+    lower, upper = np.asarray(lower, float), np.asarray(upper, float)
+    counts = np.maximum(np.round((upper - lower) / spacing).astype(int), 0)
+    axes = [lower[a] + (np.arange(counts[a]) + 0.5) * spacing for a in range(3)]
+    return np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
+
+
+def seed(blocks, spacing: float, grid: VoxelGrid):
+    """Particles of all fluid blocks. Returns (positions (N, 3), velocities (N, 3), removed counts dict).
+
+    A particle is removed when it starts outside the grid (the domain) or in a solid voxel; a user sees how many.
+    """
+    positions, velocities = [], []
+    removed = {"outside_domain": 0, "inside_solid": 0}
+    solid = grid.solid()
+    shape = np.asarray(grid.shape)
+    for block in blocks:
+        points = lattice(block.lower, block.upper, spacing)
+        idx = np.floor((points - np.asarray(grid.origin)) / grid.voxel_size).astype(np.int64)
+        inside_grid = np.all((idx >= 0) & (idx < shape), axis=1)
+        removed["outside_domain"] += int(np.count_nonzero(~inside_grid))
+        points, idx = points[inside_grid], idx[inside_grid]
+        free = ~solid[idx[:, 0], idx[:, 1], idx[:, 2]]
+        removed["inside_solid"] += int(np.count_nonzero(~free))
+        positions.append(points[free])
+        velocities.append(np.broadcast_to(np.asarray(block.velocity, float), (int(free.sum()), 3)))
+    if not positions:
+        return np.zeros((0, 3)), np.zeros((0, 3)), removed
+    return np.concatenate(positions), np.concatenate(velocities), removed

@@ -1,0 +1,126 @@
+"""One call from a scene file to a trajectory file: voxel file (cached), particles, solver, frames, diagnostics."""
+
+from __future__ import annotations
+
+import math
+import time
+import warnings
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+import warp as wp
+
+import voxelizer
+from voxelizer import fileformat, pipeline
+from voxelizer.errors import SceneError, SimulationError
+from voxelizer.scene import load_scene
+
+from . import params as sim_params
+from .particles import seed
+from .solver import Solver
+from .writer import TrajectoryWriter, xdmf_path
+
+#: a frame whose compression (ρ − ρ0)/ρ0 exceeds this warns: the stiffness is too low for the flow
+DENSITY_ERROR_WARNING = 0.03
+
+
+def default_output(scene) -> Path:
+    return Path(scene.output["path"]) if scene.output["path"] else Path(f"{scene.name}.h5")
+
+
+def run_scene(scene_path, *, output=None, end_time=None, device=None, neighbors="sorted", collision="swept",
+              cache_directory=None, on_stage: Callable[[str], None] = lambda s: None,
+              on_frame: Callable[[dict], None] = lambda d: None) -> dict:
+    """Simulate a scene file and write its trajectories. Returns a summary dict.
+
+    Raises InputFileError, SceneError, GeometryError, VoxFileError (bad input) or SimulationError (NaN/Inf state:
+    every earlier frame stays in the file).
+    """
+    scene = load_scene(scene_path)
+    on_stage("voxel file")
+    outcome = pipeline.voxelize(pipeline.request_for_scene(scene), cache_directory=cache_directory, device=device)
+    grid = voxelizer.load(outcome.path)
+    positions, velocities, removed = seed(scene.fluid, scene.particle_spacing, grid)
+    if len(positions) == 0:
+        raise SceneError(f"{scene.path}: no fluid particle can start: {removed['outside_domain']} lie outside the "
+                         f"domain and {removed['inside_solid']} inside solids; move the [[fluid]] blocks")
+    params = sim_params.derive(scene, np.asarray(grid.origin))
+    end = float(end_time if end_time is not None else params.end_time)
+    if not end > 0:
+        raise SceneError(f"end time must be positive, not {end}")
+    substeps = max(int(math.ceil(params.frame_dt / params.dt - 1e-9)), 1)
+    dt = params.frame_dt / substeps
+    frames = max(int(round(end / params.frame_dt)), 1)
+
+    dev = wp.get_device(device)
+    solid_packed = fileformat.pack_bits(grid.solid())
+    upper = np.asarray(grid.origin) + np.asarray(grid.shape) * grid.voxel_size
+    solver = Solver(params, positions, velocities, np.frombuffer(solid_packed, np.uint8), grid.shape, grid.origin,
+                    grid.voxel_size, (np.asarray(grid.origin), upper), neighbors=neighbors, collision=collision,
+                    device=dev)
+    out = Path(output) if output else default_output(scene)
+    attributes = {
+        "scene_text": scene.text, "scene_path": str(scene.path), "parameters": params.as_dict(),
+        "vox_key": outcome.key, "vox_path": str(outcome.path), "vox_from_cache": outcome.cache_hit,
+        "tool_version": voxelizer.__version__, "warp_version": wp.__version__, "device": dev.name,
+        "neighbors": neighbors, "collision": collision, "dt": dt, "substeps_per_frame": substeps,
+        "removed_particles": removed,
+    }
+    writer = TrajectoryWriter(out, solver.n, attributes)
+    summary = {
+        "output": str(out), "xdmf": str(xdmf_path(out)), "particles": solver.n, "removed_particles": removed,
+        "vox_path": str(outcome.path), "vox_from_cache": outcome.cache_hit, "device": dev.name, "dt": dt,
+        "dt_limit": params.dt_limit, "stiffness": params.stiffness, "sound_speed": params.sound_speed,
+        "neighbors": neighbors, "collision": collision, "frames": 0, "steps": 0,
+    }
+    on_stage("simulating")
+    worst = {"max_density_error": 0.0, "inside_solid": 0, "wall_contacts": 0}
+    warned = False
+    started = time.perf_counter()
+    try:
+        diag = dict(solver.diagnostics(), dt=dt)
+        writer.append(0.0, 0, *solver.state(), diag)
+        previous = diag
+        for frame in range(1, frames + 1):
+            solver.advance(substeps, dt)
+            diag = dict(solver.diagnostics(), dt=dt)
+            if diag["nonfinite"]:
+                raise SimulationError(_instability_message(frame, frame * params.frame_dt, diag, previous, params, dt))
+            writer.append(frame * params.frame_dt, solver.steps_done, *solver.state(), diag)
+            worst["max_density_error"] = max(worst["max_density_error"], diag["max_density_error"])
+            worst["inside_solid"] = max(worst["inside_solid"], diag["inside_solid"])
+            worst["wall_contacts"] += diag["wall_contacts"]
+            if diag["max_density_error"] > DENSITY_ERROR_WARNING and not warned:
+                warned = True
+                warnings.warn(f"frame {frame}: density error {diag['max_density_error']:.1%} exceeds "
+                              f"{DENSITY_ERROR_WARNING:.0%}: the stiffness k = {params.stiffness:.3g} is too low for "
+                              f"this flow (max speed {diag['max_speed']:.3g} m/s, sound speed "
+                              f"{params.sound_speed:.3g} m/s)", stacklevel=2)
+            previous = diag
+            elapsed = time.perf_counter() - started
+            on_frame({"frame": frame, "frames": frames, "time": frame * params.frame_dt, "end": end,
+                      "steps_per_s": solver.steps_done / max(elapsed, 1e-9), "particles": solver.n})
+            summary["frames"] = frame
+    finally:
+        writer.close()
+        elapsed = time.perf_counter() - started
+        summary.update(steps=solver.steps_done, wall_s=elapsed, steps_per_s=solver.steps_done / max(elapsed, 1e-9),
+                       particle_steps_per_s=solver.steps_done * solver.n / max(elapsed, 1e-9),
+                       frames_written=writer.frames, **worst)
+    return summary
+
+
+def _instability_message(frame, t, diag, previous, params, dt) -> str:
+    speed = previous["max_speed"]
+    limit = sim_params.time_step_limit(params.h, params.sound_speed, speed, params.viscosity, params.rest_density,
+                                       float(np.linalg.norm(params.gravity)), params.cfl)
+    if dt > limit:
+        cause = (f"the time step dt = {dt:.3g} s exceeds the CFL limit {limit:.3g} s "
+                 f"(h = {params.h:.3g} m, sound speed {params.sound_speed:.3g} m/s, last max speed {speed:.3g} m/s); "
+                 "remove [time] dt to use the CFL step")
+    else:
+        cause = (f"the time step dt = {dt:.3g} s is within the CFL limit {limit:.3g} s; check the stiffness and "
+                 "viscosity against the flow")
+    return (f"the state became NaN or Inf in frame {frame} (t = {t:.4g} s, {diag['nonfinite']} particles); "
+            f"likely cause: {cause}; frames 0-{frame - 1} are kept")

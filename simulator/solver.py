@@ -1,0 +1,184 @@
+"""The SPH solver on the device: allocate once, then `advance(steps)` without allocating (CUDA-graph friendly).
+
+State lives on the device between frames; the host reads it only when a frame is written.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import warp as wp
+
+from . import collision_kernels as ck
+from . import sph_kernels as sk
+from .neighbors import make_cell_grid, make_neighbors
+from .params import SimParams
+
+COLLISIONS = ("swept", "point", "none")
+
+
+@wp.kernel
+def frame_diagnostics(x: wp.array(dtype=wp.vec3), v: wp.array(dtype=wp.vec3), rho: wp.array(dtype=float),
+                      rest_density: float, f: ck.VoxelField, out_float: wp.array(dtype=float),
+                      out_int: wp.array(dtype=wp.int32)):
+    """out_float: [max speed, max compression (ρ − ρ0)/ρ0, sum |ρ − ρ0|/ρ0]; out_int: [inside solid, non-finite]."""
+    i = wp.tid()
+    xi = x[i]
+    vi = v[i]
+    if not (wp.isfinite(xi) and wp.isfinite(vi)):
+        wp.atomic_add(out_int, 1, 1)
+        return
+    wp.atomic_max(out_float, 0, wp.length(vi))
+    err = (rho[i] - rest_density) / rest_density
+    wp.atomic_max(out_float, 1, err)
+    wp.atomic_add(out_float, 2, wp.abs(err))
+    if ck.solid_at(xi, f):
+        wp.atomic_add(out_int, 0, 1)
+
+
+def make_constants(p: SimParams, voxel_size: float) -> sk.Constants:
+    c = sk.Constants()
+    c.h = p.h
+    c.h2 = p.h * p.h
+    c.mass = p.mass
+    c.rest_density = p.rest_density
+    c.stiffness = p.stiffness
+    c.viscosity = p.viscosity
+    c.gravity = wp.vec3(*p.gravity)
+    c.poly6 = 315.0 / (64.0 * math.pi * p.h**9)
+    c.spiky = 45.0 / (math.pi * p.h**6)
+    c.visc = 45.0 / (math.pi * p.h**6)
+    c.boundary_mass = p.mass * (voxel_size / p.spacing) ** 3
+    return c
+
+
+def make_voxel_field(solid_packed: np.ndarray, shape, origin, voxel_size: float, device) -> ck.VoxelField:
+    f = ck.VoxelField()
+    f.bits = wp.array(np.ascontiguousarray(solid_packed, dtype=np.uint8).reshape(-1), dtype=wp.uint8, device=device)
+    f.dims = wp.vec3i(*shape)
+    f.bytes_z = (shape[2] + 7) // 8
+    f.origin = wp.vec3(*origin)
+    f.inv_size = 1.0 / voxel_size
+    f.size = voxel_size
+    return f
+
+
+class Solver:
+    """SPH fluid against a voxel field.
+
+    positions, velocities: (N, 3) float [m], [m/s]. solid_packed: the .vox solid plane packed along z.
+    domain: (lower, upper) of the voxel grid [m] (its walls). neighbors: "sorted" or "linked".
+    collision: "swept" (the paper's), "point" (current position only: the failure mode), "none".
+    """
+
+    def __init__(self, params: SimParams, positions, velocities, solid_packed, grid_shape, grid_origin, voxel_size,
+                 domain, neighbors="sorted", collision="swept", device=None):
+        if collision not in COLLISIONS:
+            raise ValueError(f"unknown collision {collision!r}; known: {', '.join(COLLISIONS)}")
+        self.device = wp.get_device(device)
+        self.params = params
+        self.collision = collision
+        self.n = len(positions)
+        dev = self.device
+        self.constants = make_constants(params, voxel_size)
+        self.field = make_voxel_field(solid_packed, grid_shape, grid_origin, voxel_size, dev)
+        self.cells = make_cell_grid(domain[0], domain[1], params.h)
+        cells = self.cells.dims[0] * self.cells.dims[1] * self.cells.dims[2]
+        self.near_solid = wp.empty(cells, dtype=wp.uint8, device=dev)
+        wp.launch(sk.mark_cells_near_solid, dim=cells, device=dev, inputs=[self.cells, self.field, params.h],
+                  outputs=[self.near_solid])
+        self.neighbors = make_neighbors(neighbors, self.cells, self.n, dev)
+        x = np.asarray(positions, np.float32)
+        v = np.asarray(velocities, np.float32)
+        self.x = [wp.array(x, dtype=wp.vec3, device=dev), wp.empty(self.n, dtype=wp.vec3, device=dev)]
+        self.v = [wp.array(v, dtype=wp.vec3, device=dev), wp.empty(self.n, dtype=wp.vec3, device=dev)]
+        self.ids = [wp.array(np.arange(self.n, dtype=np.int32), device=dev), wp.empty(self.n, dtype=wp.int32, device=dev)]
+        self.rho = wp.zeros(self.n, dtype=float, device=dev)
+        self.acc = wp.zeros(self.n, dtype=wp.vec3, device=dev)
+        self.contacts = wp.zeros(1, dtype=wp.int32, device=dev)
+        self.diag_float = wp.zeros(3, dtype=float, device=dev)
+        self.diag_int = wp.zeros(2, dtype=wp.int32, device=dev)
+        self.cur = 0  # which of the two buffers holds the state
+        self._graph = None
+        self.steps_done = 0
+
+    # one step: neighbours, density, forces, kick-drift, collision
+    def _step(self, dt: float):
+        dev, n, c, g = self.device, self.n, self.constants, self.cells
+        a, b = self.cur, 1 - self.cur
+        if self.neighbors.build(self.x[a], self.v[a], self.ids[a], self.x[b], self.v[b], self.ids[b]):
+            a, b = b, a  # the sorted state is in b now; integrate back into a
+        lists = self.neighbors.arrays()
+        kind = self.neighbors.name
+        density = sk.compute_density_linked if kind == "linked" else sk.compute_density_sorted
+        accel = sk.compute_acceleration_linked if kind == "linked" else sk.compute_acceleration_sorted
+        boundary = [self.field, self.near_solid]
+        wp.launch(density, dim=n, device=dev, inputs=[self.x[a], *lists, g, c, *boundary], outputs=[self.rho])
+        wp.launch(accel, dim=n, device=dev, inputs=[self.x[a], self.v[a], self.rho, *lists, g, c, *boundary],
+                  outputs=[self.acc])
+        wp.launch(sk.kick_drift, dim=n, device=dev, inputs=[self.x[a], self.v[a], self.acc, dt],
+                  outputs=[self.x[b], self.v[b]])
+        if self.collision == "swept":
+            wp.launch(ck.collide, dim=n, device=dev, inputs=[self.x[a], self.x[b], self.v[b], dt, self.field],
+                      outputs=[self.contacts])
+        elif self.collision == "point":
+            wp.launch(ck.point_sample_collide, dim=n, device=dev, inputs=[self.x[b], self.x[a], self.v[b], self.field],
+                      outputs=[self.contacts])
+        if self.neighbors.reorders:
+            self.ids[0], self.ids[1] = self.ids[1], self.ids[0]
+        self.cur = b
+
+    def _pair(self, dt: float):
+        """Two steps: every buffer is back where it started, so a CUDA graph of them can be replayed."""
+        self._step(dt)
+        self._step(dt)
+
+    def advance(self, steps: int, dt: float, use_graph: bool = True):
+        """`steps` steps of `dt` [s]; on CUDA, pairs of steps replay one captured graph."""
+        pairs, odd = divmod(steps, 2)
+        if pairs and use_graph and self.device.is_cuda:
+            if self._graph is None or self._graph_dt != dt:
+                self._graph = self._capture(dt)
+            if self._graph is not None:
+                for _ in range(pairs):
+                    wp.capture_launch(self._graph)
+                pairs = 0
+        for _ in range(pairs):
+            self._pair(dt)
+        if odd:
+            self._step(dt)
+        self.steps_done += steps
+
+    def _capture(self, dt: float):
+        self._graph_dt = dt
+        try:
+            with wp.ScopedCapture(device=self.device) as capture:
+                self._pair(dt)
+            # capturing recorded the launches without running them
+            return capture.graph
+        except Exception:  # capture unsupported here (driver, allocator): plain launches work the same
+            return None
+
+    def diagnostics(self) -> dict:
+        """Frame diagnostics of the current state; resets the contact counter."""
+        self.diag_float.zero_()
+        self.diag_int.zero_()
+        wp.launch(frame_diagnostics, dim=self.n, device=self.device,
+                  inputs=[self.x[self.cur], self.v[self.cur], self.rho, self.params.rest_density, self.field],
+                  outputs=[self.diag_float, self.diag_int])
+        fl = self.diag_float.numpy()
+        it = self.diag_int.numpy()
+        contacts = int(self.contacts.numpy()[0])
+        self.contacts.zero_()
+        return {"max_speed": float(fl[0]), "max_density_error": float(max(fl[1], 0.0)),
+                "mean_density_error": float(fl[2]) / max(self.n, 1), "inside_solid": int(it[0]),
+                "nonfinite": int(it[1]), "wall_contacts": contacts}
+
+    def state(self):
+        """(positions, velocities, densities) in the original particle order, numpy float32."""
+        order = np.argsort(self.ids[0].numpy() if self.neighbors.reorders else np.arange(self.n))
+        x = self.x[self.cur].numpy()[order]
+        v = self.v[self.cur].numpy()[order]
+        rho = self.rho.numpy()
+        return x, v, rho[order]

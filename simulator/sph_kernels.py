@@ -1,0 +1,255 @@
+"""SPH in Warp kernels (Müller, Charypar & Gross 2003, as in the paper's eqs. 1-6).
+
+Smoothing functions are named w_* / grad_w_* / lap_w_*; Warp kernels by verbs. Every kernel that visits
+neighbours exists in two forms that share the pair functions: `*_linked` walks the paper's per-cell linked lists,
+`*_sorted` walks cell ranges of particles sorted by cell.
+"""
+
+import warp as wp
+
+from .collision_kernels import VoxelField, is_solid
+
+
+@wp.struct
+class Constants:
+    """Per-run constants, SI units. h: support radius [m]; mass [kg]; rest_density ρ0 [kg/m³];
+    stiffness k [m²/s²]; viscosity μ [Pa·s]; gravity [m/s²]; poly6, spiky, visc: the kernels' normalisations;
+    boundary_mass: mass a solid voxel stands for [kg] (a fluid particle's mass scaled to the voxel's volume)."""
+
+    h: float
+    h2: float
+    mass: float
+    rest_density: float
+    stiffness: float
+    viscosity: float
+    gravity: wp.vec3
+    poly6: float
+    spiky: float
+    visc: float
+    boundary_mass: float
+
+
+@wp.struct
+class CellGrid:
+    """Uniform cells of edge `size` [m] from `origin`; `dims` cells per axis."""
+
+    origin: wp.vec3
+    inv_size: float
+    dims: wp.vec3i
+
+
+@wp.func
+def w_poly6(r2: float, c: Constants) -> float:
+    """Poly6: 315 / (64 π h⁹) (h² − r²)³ for r < h (density, eq. 3)."""
+    if r2 >= c.h2:
+        return 0.0
+    q = c.h2 - r2
+    return c.poly6 * q * q * q
+
+
+@wp.func
+def grad_w_spiky(d: wp.vec3, r: float, c: Constants) -> wp.vec3:
+    """Spiky gradient: −45 / (π h⁶) (h − r)² d / r (pressure, eq. 5); zero at r = 0."""
+    if r >= c.h or r <= 1.0e-12:
+        return wp.vec3(0.0)
+    q = c.h - r
+    return d * (-c.spiky * q * q / r)
+
+
+@wp.func
+def lap_w_viscosity(r: float, c: Constants) -> float:
+    """Viscosity kernel's Laplacian: 45 / (π h⁶) (h − r) (eq. 6)."""
+    if r >= c.h:
+        return 0.0
+    return c.visc * (c.h - r)
+
+
+@wp.func
+def cell_of(x: wp.vec3, g: CellGrid) -> wp.vec3i:
+    q = (x - g.origin) * g.inv_size
+    return wp.vec3i(wp.clamp(int(wp.floor(q[0])), 0, g.dims[0] - 1), wp.clamp(int(wp.floor(q[1])), 0, g.dims[1] - 1),
+                    wp.clamp(int(wp.floor(q[2])), 0, g.dims[2] - 1))
+
+
+@wp.func
+def cell_index(c: wp.vec3i, g: CellGrid) -> int:
+    return (c[0] * g.dims[1] + c[1]) * g.dims[2] + c[2]
+
+
+@wp.func
+def pressure_of(rho: float, c: Constants) -> float:
+    """Eq. 4, p = k (ρ − ρ0), clamped at 0: a free-surface particle lacks neighbours, and a negative pressure
+    there would pull particles into clumps (tensile instability)."""
+    return wp.max(c.stiffness * (rho - c.rest_density), 0.0)
+
+
+@wp.func
+def pair_force(xi: wp.vec3, vi: wp.vec3, pi: float, xj: wp.vec3, vj: wp.vec3, rhoj: float, c: Constants) -> wp.vec3:
+    """Pressure (eq. 5) plus viscosity (eq. 6) force density on i from j, without the common factor m."""
+    d = xi - xj
+    r = wp.length(d)
+    pj = pressure_of(rhoj, c)
+    f = grad_w_spiky(d, r, c) * (-(pi + pj) / (2.0 * rhoj))
+    return f + (vj - vi) * (c.viscosity * lap_w_viscosity(r, c) / rhoj)
+
+
+@wp.func
+def boundary_density(xi: wp.vec3, f: VoxelField, c: Constants) -> float:
+    """Σ_b m_b W(|x_i − x_b|) over solid voxels within h: the neighbours a particle at a wall lacks (the paper has
+    none; without them wall particles are underdense, carry no pressure, and the fluid sinks into the wall)."""
+    p = (xi - f.origin) * f.inv_size
+    reach = c.h * f.inv_size
+    total = float(0.0)
+    for i in range(int(wp.floor(p[0] - reach)), int(wp.floor(p[0] + reach)) + 1):
+        for j in range(int(wp.floor(p[1] - reach)), int(wp.floor(p[1] + reach)) + 1):
+            for k in range(int(wp.floor(p[2] - reach)), int(wp.floor(p[2] + reach)) + 1):
+                if is_solid(f, i, j, k):
+                    xb = f.origin + wp.vec3(float(i) + 0.5, float(j) + 0.5, float(k) + 0.5) * f.size
+                    total += w_poly6(wp.length_sq(xi - xb), c)
+    return c.boundary_mass * total
+
+
+@wp.func
+def boundary_pressure_acceleration(xi: wp.vec3, pi: float, rhoi: float, f: VoxelField, c: Constants) -> wp.vec3:
+    """Pressure push from solid voxels within h, each a boundary sample at rest density with the particle's own
+    pressure mirrored (Akinci et al. 2012 with voxels as the samples)."""
+    p = (xi - f.origin) * f.inv_size
+    reach = c.h * f.inv_size
+    total = wp.vec3(0.0)
+    for i in range(int(wp.floor(p[0] - reach)), int(wp.floor(p[0] + reach)) + 1):
+        for j in range(int(wp.floor(p[1] - reach)), int(wp.floor(p[1] + reach)) + 1):
+            for k in range(int(wp.floor(p[2] - reach)), int(wp.floor(p[2] + reach)) + 1):
+                if is_solid(f, i, j, k):
+                    xb = f.origin + wp.vec3(float(i) + 0.5, float(j) + 0.5, float(k) + 0.5) * f.size
+                    d = xi - xb
+                    total += grad_w_spiky(d, wp.length(d), c)
+    return total * (-c.boundary_mass * pi / (rhoi * c.rest_density))
+
+
+@wp.kernel
+def mark_cells_near_solid(g: CellGrid, f: VoxelField, h: float, near: wp.array(dtype=wp.uint8)):
+    """Cells within h of a solid voxel: only their particles evaluate the boundary terms (static, once per run)."""
+    cell = wp.tid()
+    cx = cell / (g.dims[1] * g.dims[2])
+    cy = (cell / g.dims[2]) % g.dims[1]
+    cz = cell % g.dims[2]
+    size = 1.0 / g.inv_size
+    lo = (g.origin + wp.vec3(float(cx), float(cy), float(cz)) * size - f.origin) * f.inv_size
+    reach = (h + size) * f.inv_size
+    near[cell] = wp.uint8(0)
+    for i in range(int(wp.floor(lo[0] - h * f.inv_size)), int(wp.floor(lo[0] + reach)) + 1):
+        for j in range(int(wp.floor(lo[1] - h * f.inv_size)), int(wp.floor(lo[1] + reach)) + 1):
+            for k in range(int(wp.floor(lo[2] - h * f.inv_size)), int(wp.floor(lo[2] + reach)) + 1):
+                if is_solid(f, i, j, k):
+                    near[cell] = wp.uint8(1)
+                    return
+
+
+@wp.kernel
+def compute_density_linked(x: wp.array(dtype=wp.vec3), head: wp.array(dtype=wp.int32),
+                           next_in_cell: wp.array(dtype=wp.int32), g: CellGrid, c: Constants, f: VoxelField,
+                           near: wp.array(dtype=wp.uint8), rho: wp.array(dtype=float)):
+    i = wp.tid()
+    xi = x[i]
+    ci = cell_of(xi, g)
+    total = float(0.0)
+    for dx in range(-1, 2):
+        for dy in range(-1, 2):
+            for dz in range(-1, 2):
+                cj = wp.vec3i(ci[0] + dx, ci[1] + dy, ci[2] + dz)
+                if cj[0] >= 0 and cj[0] < g.dims[0] and cj[1] >= 0 and cj[1] < g.dims[1] and cj[2] >= 0 and cj[2] < g.dims[2]:
+                    j = head[cell_index(cj, g)]
+                    while j >= 0:
+                        total += w_poly6(wp.length_sq(xi - x[j]), c)
+                        j = next_in_cell[j]
+    rho[i] = c.mass * total
+    if near[cell_index(ci, g)] != wp.uint8(0):
+        rho[i] += boundary_density(xi, f, c)
+
+
+@wp.kernel
+def compute_density_sorted(x: wp.array(dtype=wp.vec3), cell_start: wp.array(dtype=wp.int32),
+                           cell_end: wp.array(dtype=wp.int32), g: CellGrid, c: Constants, f: VoxelField,
+                           near: wp.array(dtype=wp.uint8), rho: wp.array(dtype=float)):
+    i = wp.tid()
+    xi = x[i]
+    ci = cell_of(xi, g)
+    total = float(0.0)
+    for dx in range(-1, 2):
+        for dy in range(-1, 2):
+            # cells along z are adjacent in memory: one contiguous run of particles for the three of them
+            cx = ci[0] + dx
+            cy = ci[1] + dy
+            if cx >= 0 and cx < g.dims[0] and cy >= 0 and cy < g.dims[1]:
+                first = cell_index(wp.vec3i(cx, cy, wp.max(ci[2] - 1, 0)), g)
+                last = cell_index(wp.vec3i(cx, cy, wp.min(ci[2] + 1, g.dims[2] - 1)), g)
+                for j in range(cell_start[first], cell_end[last]):
+                    total += w_poly6(wp.length_sq(xi - x[j]), c)
+    rho[i] = c.mass * total
+    if near[cell_index(ci, g)] != wp.uint8(0):
+        rho[i] += boundary_density(xi, f, c)
+
+
+@wp.kernel
+def compute_acceleration_linked(x: wp.array(dtype=wp.vec3), v: wp.array(dtype=wp.vec3), rho: wp.array(dtype=float),
+                                head: wp.array(dtype=wp.int32), next_in_cell: wp.array(dtype=wp.int32), g: CellGrid,
+                                c: Constants, f: VoxelField, near: wp.array(dtype=wp.uint8),
+                                a: wp.array(dtype=wp.vec3)):
+    """Eq. 2 with the sign note: a = g + (F_pressure + F_viscosity) / ρ."""
+    i = wp.tid()
+    xi = x[i]
+    vi = v[i]
+    pi = pressure_of(rho[i], c)
+    ci = cell_of(xi, g)
+    force = wp.vec3(0.0)
+    for dx in range(-1, 2):
+        for dy in range(-1, 2):
+            for dz in range(-1, 2):
+                cj = wp.vec3i(ci[0] + dx, ci[1] + dy, ci[2] + dz)
+                if cj[0] >= 0 and cj[0] < g.dims[0] and cj[1] >= 0 and cj[1] < g.dims[1] and cj[2] >= 0 and cj[2] < g.dims[2]:
+                    j = head[cell_index(cj, g)]
+                    while j >= 0:
+                        if j != i:
+                            force += pair_force(xi, vi, pi, x[j], v[j], rho[j], c)
+                        j = next_in_cell[j]
+    acc = c.gravity + force * (c.mass / rho[i])
+    if near[cell_index(ci, g)] != wp.uint8(0):
+        acc += boundary_pressure_acceleration(xi, pi, rho[i], f, c)
+    a[i] = acc
+
+
+@wp.kernel
+def compute_acceleration_sorted(x: wp.array(dtype=wp.vec3), v: wp.array(dtype=wp.vec3), rho: wp.array(dtype=float),
+                                cell_start: wp.array(dtype=wp.int32), cell_end: wp.array(dtype=wp.int32), g: CellGrid,
+                                c: Constants, f: VoxelField, near: wp.array(dtype=wp.uint8),
+                                a: wp.array(dtype=wp.vec3)):
+    i = wp.tid()
+    xi = x[i]
+    vi = v[i]
+    pi = pressure_of(rho[i], c)
+    ci = cell_of(xi, g)
+    force = wp.vec3(0.0)
+    for dx in range(-1, 2):
+        for dy in range(-1, 2):
+            cx = ci[0] + dx
+            cy = ci[1] + dy
+            if cx >= 0 and cx < g.dims[0] and cy >= 0 and cy < g.dims[1]:
+                first = cell_index(wp.vec3i(cx, cy, wp.max(ci[2] - 1, 0)), g)
+                last = cell_index(wp.vec3i(cx, cy, wp.min(ci[2] + 1, g.dims[2] - 1)), g)
+                for j in range(cell_start[first], cell_end[last]):
+                    if j != i:
+                        force += pair_force(xi, vi, pi, x[j], v[j], rho[j], c)
+    acc = c.gravity + force * (c.mass / rho[i])
+    if near[cell_index(ci, g)] != wp.uint8(0):
+        acc += boundary_pressure_acceleration(xi, pi, rho[i], f, c)
+    a[i] = acc
+
+
+@wp.kernel
+def kick_drift(x: wp.array(dtype=wp.vec3), v: wp.array(dtype=wp.vec3), a: wp.array(dtype=wp.vec3), dt: float,
+               x_new: wp.array(dtype=wp.vec3), v_new: wp.array(dtype=wp.vec3)):
+    """Symplectic Euler: v' = v + a dt, x' = x + v' dt (collision corrects both next)."""
+    i = wp.tid()
+    vi = v[i] + a[i] * dt
+    v_new[i] = vi
+    x_new[i] = x[i] + vi * dt

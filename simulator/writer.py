@@ -1,0 +1,109 @@
+"""Trajectories to HDF5 (H5MD-style), one frame appended and flushed at a time, plus an XDMF sidecar for ParaView.
+
+    /h5md                                   version, creator
+    /particles/fluid/{position,velocity}/{value (F, N, 3), time (F,), step (F,)}
+    /particles/fluid/density/{value (F, N), time, step}
+    /observables/<name>/{value (F,), time, step}   per-frame diagnostics
+    /parameters                             attributes: scene text, parameters, .vox key, versions, device
+
+The file is opened in SWMR mode, so it can be read while the run goes on; a killed run keeps every flushed frame.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+
+import h5py
+import numpy as np
+
+OBSERVABLES = ("dt", "max_density_error", "mean_density_error", "max_speed", "wall_contacts", "inside_solid")
+
+
+class TrajectoryWriter:
+    def __init__(self, path: Path, n: int, attributes: dict):
+        self.path = Path(path)
+        self.n = n
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self.file = h5py.File(self.path, "w", libver="latest")
+        f = self.file
+        h5md = f.create_group("h5md")
+        h5md.attrs["version"] = np.array([1, 1])
+        h5md.create_group("creator").attrs.update({"name": "voxsph", "version": attributes.get("tool_version", "")})
+        params = f.create_group("parameters")
+        for key, value in attributes.items():
+            params.attrs[key] = value if isinstance(value, (str, int, float)) else json.dumps(value)
+        fluid = f.create_group("particles/fluid")
+        self.series = {}
+        for name, tail in (("position", (3,)), ("velocity", (3,)), ("density", ())):
+            self.series[name] = self._series(fluid.create_group(name), (n, *tail), np.float32)
+        observables = f.create_group("observables")
+        for name in OBSERVABLES:
+            self.series[name] = self._series(observables.create_group(name), (), np.float64)
+        f.swmr_mode = True
+        self.frames = 0
+
+    @staticmethod
+    def _series(group, shape, dtype):
+        chunk = (1, *shape) if shape else (256,)
+        value = group.create_dataset("value", shape=(0, *shape), maxshape=(None, *shape), dtype=dtype, chunks=chunk,
+                                     compression="gzip" if shape else None, compression_opts=1 if shape else None,
+                                     shuffle=bool(shape))
+        time = group.create_dataset("time", shape=(0,), maxshape=(None,), dtype=np.float64, chunks=(256,))
+        step = group.create_dataset("step", shape=(0,), maxshape=(None,), dtype=np.int64, chunks=(256,))
+        return value, time, step
+
+    def append(self, time: float, step: int, position, velocity, density, diagnostics: dict):
+        """Append one frame and flush it to disk."""
+        data = {"position": position, "velocity": velocity, "density": density}
+        data.update({name: diagnostics[name] for name in OBSERVABLES})
+        for name, (value, t, s) in self.series.items():
+            for dataset in (value, t, s):
+                dataset.resize(self.frames + 1, axis=0)
+            value[self.frames] = data[name]
+            t[self.frames] = time
+            s[self.frames] = step
+        self.frames += 1
+        self.file.flush()
+        write_xdmf(self.path, self.n, self.frames, self.series["position"][1][:])
+
+    def close(self):
+        if self.file:
+            self.file.close()
+            self.file = None
+
+
+def xdmf_path(h5_path: Path) -> Path:
+    return Path(h5_path).with_suffix(".xmf")
+
+
+def write_xdmf(h5_path: Path, n: int, frames: int, times) -> None:
+    """A temporal collection of point clouds pointing into the HDF5 file (rewritten after each frame)."""
+    name = Path(h5_path).name
+    grids = []
+    for f in range(frames):
+        def slab(dataset, cols):
+            dims = f"{n} {cols}" if cols else f"{n}"
+            full = f"{frames} {n} {cols}" if cols else f"{frames} {n}"
+            start = f"{f} 0 0" if cols else f"{f} 0"
+            stride = "1 1 1" if cols else "1 1"
+            count = f"1 {n} {cols}" if cols else f"1 {n}"
+            rank = 3 if cols else 2
+            return (f'<DataItem ItemType="HyperSlab" Dimensions="{dims}">'
+                    f'<DataItem Dimensions="3 {rank}" Format="XML">{start} {stride} {count}</DataItem>'
+                    f'<DataItem Dimensions="{full}" NumberType="Float" Precision="4" Format="HDF">'
+                    f'{name}:/particles/fluid/{dataset}/value</DataItem></DataItem>')
+        grids.append(
+            f'<Grid Name="frame{f}" GridType="Uniform"><Time Value="{float(times[f]):.9g}"/>'
+            f'<Topology TopologyType="Polyvertex" NumberOfElements="{n}"/>'
+            f'<Geometry GeometryType="XYZ">{slab("position", 3)}</Geometry>'
+            f'<Attribute Name="velocity" AttributeType="Vector" Center="Node">{slab("velocity", 3)}</Attribute>'
+            f'<Attribute Name="density" AttributeType="Scalar" Center="Node">{slab("density", 0)}</Attribute></Grid>')
+    text = ('<?xml version="1.0"?>\n<Xdmf Version="3.0"><Domain>'
+            '<Grid Name="fluid" GridType="Collection" CollectionType="Temporal">\n'
+            + "\n".join(grids) + "\n</Grid></Domain></Xdmf>\n")
+    target = xdmf_path(h5_path)
+    tmp = target.with_name(f".{target.name}.tmp")
+    tmp.write_text(text)
+    os.replace(tmp, target)

@@ -21,7 +21,7 @@ class SimParams:
     spacing: particle lattice spacing s [m]. h: smoothing length (kernel support radius) [m].
     mass: particle mass [kg], calibrated so a full lattice neighbourhood sums to rest_density.
     rest_density: ρ0 [kg/m³]. stiffness: k in p = k (ρ − ρ0) [m²/s²] (= c0²). sound_speed: c0 [m/s].
-    viscosity: μ [Pa·s]. gravity: [m/s²]. dt: time step [s]. dt_limit: the CFL/force/viscous bound [s].
+    viscosity: μ [Pa·s]. artificial_viscosity: Monaghan's α (dimensionless). gravity: [m/s²]. dt: time step [s]. dt_limit: the CFL/force/viscous bound [s].
     fixed_dt: whether the scene fixed dt. frame_dt: simulated time between output frames [s]. end_time [s].
     column_height: H [m], the tallest fluid column above the lowest point, which sets the expected speed √(2gH).
     """
@@ -41,6 +41,7 @@ class SimParams:
     end_time: float
     column_height: float
     cfl: float
+    artificial_viscosity: float
 
     def as_dict(self) -> dict:
         return dataclasses.asdict(self)
@@ -97,7 +98,7 @@ def derive(scene, domain_lower: np.ndarray) -> SimParams:
                      stiffness=stiffness, sound_speed=sound_speed, viscosity=physics["viscosity"],
                      gravity=tuple(gravity.tolist()), dt=min(dt, frame_dt), dt_limit=dt_limit,
                      fixed_dt=timing["dt"] is not None, frame_dt=frame_dt, end_time=timing["end"],
-                     column_height=column, cfl=timing["cfl"])
+                     column_height=column, cfl=timing["cfl"], artificial_viscosity=physics["artificial_viscosity"])
 
 
 def _corners(lower, upper):

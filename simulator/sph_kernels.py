@@ -14,7 +14,8 @@ from .collision_kernels import VoxelField, is_solid
 class Constants:
     """Per-run constants, SI units. h: support radius [m]; mass [kg]; rest_density ρ0 [kg/m³];
     stiffness k [m²/s²]; viscosity μ [Pa·s]; gravity [m/s²]; poly6, spiky, visc: the kernels' normalisations;
-    boundary_mass: mass a solid voxel stands for [kg] (a fluid particle's mass scaled to the voxel's volume)."""
+    boundary_mass: mass a solid voxel stands for [kg] (a fluid particle's mass scaled to the voxel's volume);
+    av_alpha_c0: Monaghan's artificial viscosity α times the sound speed [m/s]; av_h: its length scale [m]."""
 
     h: float
     h2: float
@@ -27,6 +28,8 @@ class Constants:
     spiky: float
     visc: float
     boundary_mass: float
+    av_alpha_c0: float
+    av_h: float
 
 
 @wp.struct
@@ -84,13 +87,26 @@ def pressure_of(rho: float, c: Constants) -> float:
 
 
 @wp.func
-def pair_force(xi: wp.vec3, vi: wp.vec3, pi: float, xj: wp.vec3, vj: wp.vec3, rhoj: float, c: Constants) -> wp.vec3:
-    """Pressure (eq. 5) plus viscosity (eq. 6) force density on i from j, without the common factor m."""
+def pair_force(xi: wp.vec3, vi: wp.vec3, pi: float, rhoi: float, xj: wp.vec3, vj: wp.vec3, rhoj: float,
+               c: Constants) -> wp.vec3:
+    """Force density on i from j, without the common factor m: pressure (eq. 5), viscosity (eq. 6), and
+    Monaghan's artificial viscosity on approaching pairs.
+
+    Why the artificial term: Müller's kernels give the pressure force from the spiky gradient but the density
+    from poly6, so the scheme does not conserve energy; with water's viscosity alone a tank at rest heats up
+    until it splashes. Monaghan's term (α ≈ 0.02–0.1 in weakly compressible SPH) removes that energy where
+    particles approach and leaves separating and shearing pairs alone."""
     d = xi - xj
     r = wp.length(d)
     pj = pressure_of(rhoj, c)
-    f = grad_w_spiky(d, r, c) * (-(pi + pj) / (2.0 * rhoj))
-    return f + (vj - vi) * (c.viscosity * lap_w_viscosity(r, c) / rhoj)
+    grad = grad_w_spiky(d, r, c)
+    f = grad * (-(pi + pj) / (2.0 * rhoj))
+    f += (vj - vi) * (c.viscosity * lap_w_viscosity(r, c) / rhoj)
+    approach = wp.dot(vi - vj, d)
+    if approach < 0.0:
+        mu = c.av_h * approach / (r * r + 0.01 * c.av_h * c.av_h)
+        f += grad * (c.av_alpha_c0 * mu * rhoi / (0.5 * (rhoi + rhoj)))
+    return f
 
 
 @wp.func
@@ -110,9 +126,20 @@ def boundary_density(xi: wp.vec3, f: VoxelField, c: Constants) -> float:
 
 
 @wp.func
+def grad_w_poly6(d: wp.vec3, r2: float, c: Constants) -> wp.vec3:
+    """Gradient of poly6: −6 · 315 / (64 π h⁹) (h² − r²)² d."""
+    if r2 >= c.h2:
+        return wp.vec3(0.0)
+    q = c.h2 - r2
+    return d * (-6.0 * c.poly6 * q * q)
+
+
+@wp.func
 def boundary_pressure_acceleration(xi: wp.vec3, pi: float, rhoi: float, f: VoxelField, c: Constants) -> wp.vec3:
-    """Pressure push from solid voxels within h, each a boundary sample at rest density with the particle's own
-    pressure mirrored (Akinci et al. 2012 with voxels as the samples)."""
+    """Pressure push from the solid voxels within h: −m_b (p_i / ρ_i²) Σ_b ∇W(x_i − x_b), the exact gradient of the
+    particle's pressure energy with respect to the boundary part of its density (`boundary_density`). Using the
+    density's own kernel (poly6) keeps the wall from doing net work on a particle that comes and goes; with
+    Müller's spiky gradient here a tank at rest gains energy at its walls until it splashes."""
     p = (xi - f.origin) * f.inv_size
     reach = c.h * f.inv_size
     total = wp.vec3(0.0)
@@ -122,8 +149,8 @@ def boundary_pressure_acceleration(xi: wp.vec3, pi: float, rhoi: float, f: Voxel
                 if is_solid(f, i, j, k):
                     xb = f.origin + wp.vec3(float(i) + 0.5, float(j) + 0.5, float(k) + 0.5) * f.size
                     d = xi - xb
-                    total += grad_w_spiky(d, wp.length(d), c)
-    return total * (-c.boundary_mass * pi / (rhoi * c.rest_density))
+                    total += grad_w_poly6(d, wp.length_sq(d), c)
+    return total * (-c.boundary_mass * pi / (rhoi * rhoi))
 
 
 @wp.kernel
@@ -210,7 +237,7 @@ def compute_acceleration_linked(x: wp.array(dtype=wp.vec3), v: wp.array(dtype=wp
                     j = head[cell_index(cj, g)]
                     while j >= 0:
                         if j != i:
-                            force += pair_force(xi, vi, pi, x[j], v[j], rho[j], c)
+                            force += pair_force(xi, vi, pi, rho[i], x[j], v[j], rho[j], c)
                         j = next_in_cell[j]
     acc = c.gravity + force * (c.mass / rho[i])
     if near[cell_index(ci, g)] != wp.uint8(0):
@@ -238,7 +265,7 @@ def compute_acceleration_sorted(x: wp.array(dtype=wp.vec3), v: wp.array(dtype=wp
                 last = cell_index(wp.vec3i(cx, cy, wp.min(ci[2] + 1, g.dims[2] - 1)), g)
                 for j in range(cell_start[first], cell_end[last]):
                     if j != i:
-                        force += pair_force(xi, vi, pi, x[j], v[j], rho[j], c)
+                        force += pair_force(xi, vi, pi, rho[i], x[j], v[j], rho[j], c)
     acc = c.gravity + force * (c.mass / rho[i])
     if near[cell_index(ci, g)] != wp.uint8(0):
         acc += boundary_pressure_acceleration(xi, pi, rho[i], f, c)

@@ -21,7 +21,8 @@ class SimParams:
     spacing: particle lattice spacing s [m]. h: smoothing length (kernel support radius) [m].
     mass: particle mass [kg], calibrated so a full lattice neighbourhood sums to rest_density.
     rest_density: ρ0 [kg/m³]. stiffness: k in p = k (ρ − ρ0) [m²/s²] (= c0²). sound_speed: c0 [m/s].
-    viscosity: μ [Pa·s]. artificial_viscosity: Monaghan's α (dimensionless). gravity: [m/s²]. dt: time step [s]. dt_limit: the CFL/force/viscous bound [s].
+    viscosity: μ [Pa·s]. artificial_viscosity: Monaghan's α (dimensionless). formulation: "consistent" or
+    "muller" (sph_kernels.py says how they differ). gravity: [m/s²]. dt: time step [s]. dt_limit: the CFL/force/viscous bound [s].
     fixed_dt: whether the scene fixed dt. frame_dt: simulated time between output frames [s]. end_time [s].
     column_height: H [m], the tallest fluid column above the lowest point, which sets the expected speed √(2gH).
     """
@@ -42,23 +43,28 @@ class SimParams:
     column_height: float
     cfl: float
     artificial_viscosity: float
+    formulation: str
 
     def as_dict(self) -> dict:
         return dataclasses.asdict(self)
 
 
-def w_poly6_numpy(r: np.ndarray, h: float) -> np.ndarray:
-    """Müller 2003 poly6 kernel (the same formula as the Warp function), for host-side calibration."""
-    q = np.clip(h * h - r * r, 0.0, None)
-    return 315.0 / (64.0 * math.pi * h**9) * q**3
+FORMULATIONS = ("consistent", "muller")
 
 
-def lattice_mass(spacing: float, h: float, rest_density: float) -> float:
+def w_density_numpy(r: np.ndarray, h: float, formulation: str) -> np.ndarray:
+    """The density kernel of `formulation` (the same formulas as sph_kernels), for host-side calibration."""
+    if formulation == "muller":
+        return 315.0 / (64.0 * math.pi * h**9) * np.clip(h * h - r * r, 0.0, None) ** 3
+    return 15.0 / (math.pi * h**6) * np.clip(h - r, 0.0, None) ** 3
+
+
+def lattice_mass(spacing: float, h: float, rest_density: float, formulation: str = "consistent") -> float:
     """Mass that makes Σ_j m W(r_ij) = ρ0 for a particle inside a full cubic lattice."""
     reach = int(math.ceil(h / spacing))
     offsets = np.arange(-reach, reach + 1) * spacing
     grid = np.stack(np.meshgrid(offsets, offsets, offsets, indexing="ij"), axis=-1).reshape(-1, 3)
-    return rest_density / float(w_poly6_numpy(np.linalg.norm(grid, axis=1), h).sum())
+    return rest_density / float(w_density_numpy(np.linalg.norm(grid, axis=1), h, formulation).sum())
 
 
 def time_step_limit(h: float, sound_speed: float, max_speed: float, viscosity: float, rest_density: float,
@@ -94,11 +100,12 @@ def derive(scene, domain_lower: np.ndarray) -> SimParams:
     dt_limit = time_step_limit(h, sound_speed, expected_speed, physics["viscosity"], rho0, g, timing["cfl"])
     dt = timing["dt"] if timing["dt"] is not None else dt_limit
     frame_dt = 1.0 / timing["output_rate"]
-    return SimParams(spacing=spacing, h=h, mass=lattice_mass(spacing, h, rho0), rest_density=rho0,
+    formulation = physics["formulation"]
+    return SimParams(spacing=spacing, h=h, mass=lattice_mass(spacing, h, rho0, formulation), rest_density=rho0,
                      stiffness=stiffness, sound_speed=sound_speed, viscosity=physics["viscosity"],
                      gravity=tuple(gravity.tolist()), dt=min(dt, frame_dt), dt_limit=dt_limit,
                      fixed_dt=timing["dt"] is not None, frame_dt=frame_dt, end_time=timing["end"],
-                     column_height=column, cfl=timing["cfl"], artificial_viscosity=physics["artificial_viscosity"])
+                     column_height=column, cfl=timing["cfl"], artificial_viscosity=physics["artificial_viscosity"], formulation=formulation)
 
 
 def _corners(lower, upper):

@@ -1,4 +1,12 @@
-"""SPH in Warp kernels (Müller, Charypar & Gross 2003, as in the paper's eqs. 1-6).
+"""SPH in Warp kernels (Müller, Charypar & Gross 2003, the paper's eqs. 1-6), in two formulations.
+
+- "muller": the paper's exactly: density with poly6 (eq. 3), pressure force with the spiky gradient and the
+  averaged pressure (p_i + p_j) / (2 ρ_j) (eq. 5), viscosity with the viscosity kernel's Laplacian (eq. 6).
+- "consistent" (default): the same spiky gradient and viscosity term, but the density sums the spiky kernel
+  itself and the pressure term is the symmetric p_i/ρ_i² + p_j/ρ_j². Then the pressure force is the exact
+  gradient of the fluid's compression energy and the scheme conserves energy up to the viscous terms.
+  Why: with poly6 density and a spiky force (the paper's pairing) no energy is conserved, and a tank at rest
+  gains kinetic energy from its own pressure until it splashes (tests/test_sph.py and benchmarks measure it).
 
 Smoothing functions are named w_* / grad_w_* / lap_w_*; Warp kernels by verbs. Every kernel that visits
 neighbours exists in two forms that share the pair functions: `*_linked` walks the paper's per-cell linked lists,
@@ -15,7 +23,8 @@ class Constants:
     """Per-run constants, SI units. h: support radius [m]; mass [kg]; rest_density ρ0 [kg/m³];
     stiffness k [m²/s²]; viscosity μ [Pa·s]; gravity [m/s²]; poly6, spiky, visc: the kernels' normalisations;
     boundary_mass: mass a solid voxel stands for [kg] (a fluid particle's mass scaled to the voxel's volume);
-    av_alpha_c0: Monaghan's artificial viscosity α times the sound speed [m/s]; av_h: its length scale [m]."""
+    av_alpha_c0: Monaghan's artificial viscosity α times the sound speed [m/s]; av_h: its length scale [m];
+    muller: 1 for the paper's formulation, 0 for the consistent one."""
 
     h: float
     h2: float
@@ -30,6 +39,7 @@ class Constants:
     boundary_mass: float
     av_alpha_c0: float
     av_h: float
+    muller: int
 
 
 @wp.struct
@@ -43,11 +53,27 @@ class CellGrid:
 
 @wp.func
 def w_poly6(r2: float, c: Constants) -> float:
-    """Poly6: 315 / (64 π h⁹) (h² − r²)³ for r < h (density, eq. 3)."""
+    """Poly6: 315 / (64 π h⁹) (h² − r²)³ for r < h (the paper's density, eq. 3)."""
     if r2 >= c.h2:
         return 0.0
     q = c.h2 - r2
     return c.poly6 * q * q * q
+
+
+@wp.func
+def w_spiky(r2: float, c: Constants) -> float:
+    """Spiky: 15 / (π h⁶) (h − r)³ for r < h; its gradient is `grad_w_spiky`."""
+    if r2 >= c.h2:
+        return 0.0
+    q = c.h - wp.sqrt(r2)
+    return c.spiky / 3.0 * q * q * q
+
+
+@wp.func
+def w_density(r2: float, c: Constants) -> float:
+    if c.muller == 1:
+        return w_poly6(r2, c)
+    return w_spiky(r2, c)
 
 
 @wp.func
@@ -87,6 +113,15 @@ def pressure_of(rho: float, c: Constants) -> float:
 
 
 @wp.func
+def pressure_term(pi: float, rhoi: float, pj: float, rhoj: float, c: Constants) -> float:
+    """The factor of ∇W in the pressure force density on i: eq. 5's −(p_i + p_j) / (2 ρ_j), or the symmetric
+    −ρ_i (p_i/ρ_i² + p_j/ρ_j²) (both give a_i = −∇p/ρ in the continuum)."""
+    if c.muller == 1:
+        return -(pi + pj) / (2.0 * rhoj)
+    return -rhoi * (pi / (rhoi * rhoi) + pj / (rhoj * rhoj))
+
+
+@wp.func
 def pair_force(xi: wp.vec3, vi: wp.vec3, pi: float, rhoi: float, xj: wp.vec3, vj: wp.vec3, rhoj: float,
                c: Constants) -> wp.vec3:
     """Force density on i from j, without the common factor m: pressure (eq. 5), viscosity (eq. 6), and
@@ -100,7 +135,7 @@ def pair_force(xi: wp.vec3, vi: wp.vec3, pi: float, rhoi: float, xj: wp.vec3, vj
     r = wp.length(d)
     pj = pressure_of(rhoj, c)
     grad = grad_w_spiky(d, r, c)
-    f = grad * (-(pi + pj) / (2.0 * rhoj))
+    f = grad * pressure_term(pi, rhoi, pj, rhoj, c)
     f += (vj - vi) * (c.viscosity * lap_w_viscosity(r, c) / rhoj)
     approach = wp.dot(vi - vj, d)
     if approach < 0.0:
@@ -121,25 +156,19 @@ def boundary_density(xi: wp.vec3, f: VoxelField, c: Constants) -> float:
             for k in range(int(wp.floor(p[2] - reach)), int(wp.floor(p[2] + reach)) + 1):
                 if is_solid(f, i, j, k):
                     xb = f.origin + wp.vec3(float(i) + 0.5, float(j) + 0.5, float(k) + 0.5) * f.size
-                    total += w_poly6(wp.length_sq(xi - xb), c)
+                    total += w_density(wp.length_sq(xi - xb), c)
     return c.boundary_mass * total
 
 
 @wp.func
-def grad_w_poly6(d: wp.vec3, r2: float, c: Constants) -> wp.vec3:
-    """Gradient of poly6: −6 · 315 / (64 π h⁹) (h² − r²)² d."""
-    if r2 >= c.h2:
-        return wp.vec3(0.0)
-    q = c.h2 - r2
-    return d * (-6.0 * c.poly6 * q * q)
-
-
-@wp.func
 def boundary_pressure_acceleration(xi: wp.vec3, pi: float, rhoi: float, f: VoxelField, c: Constants) -> wp.vec3:
-    """Pressure push from the solid voxels within h: −m_b (p_i / ρ_i²) Σ_b ∇W(x_i − x_b), the exact gradient of the
-    particle's pressure energy with respect to the boundary part of its density (`boundary_density`). Using the
-    density's own kernel (poly6) keeps the wall from doing net work on a particle that comes and goes; with
-    Müller's spiky gradient here a tank at rest gains energy at its walls until it splashes."""
+    """Pressure push of the solid voxels within h: −m_b (p_i / ρ_i²) Σ_b ∇W(x_i − x_b), each voxel a boundary
+    sample at rest (Akinci et al. 2012, with voxels as the samples).
+
+    Why this form: it is the exact gradient of the particle's compression energy with respect to the boundary
+    part of its density (`boundary_density`), so the wall does no net work on a particle that comes and goes.
+    A mirror pressure (twice this) balances a fluid at rest but pumps energy into it; this one lets wall
+    particles settle a little closer to the wall instead."""
     p = (xi - f.origin) * f.inv_size
     reach = c.h * f.inv_size
     total = wp.vec3(0.0)
@@ -149,7 +178,7 @@ def boundary_pressure_acceleration(xi: wp.vec3, pi: float, rhoi: float, f: Voxel
                 if is_solid(f, i, j, k):
                     xb = f.origin + wp.vec3(float(i) + 0.5, float(j) + 0.5, float(k) + 0.5) * f.size
                     d = xi - xb
-                    total += grad_w_poly6(d, wp.length_sq(d), c)
+                    total += grad_w_spiky(d, wp.length(d), c)
     return total * (-c.boundary_mass * pi / (rhoi * rhoi))
 
 
@@ -187,7 +216,7 @@ def compute_density_linked(x: wp.array(dtype=wp.vec3), head: wp.array(dtype=wp.i
                 if cj[0] >= 0 and cj[0] < g.dims[0] and cj[1] >= 0 and cj[1] < g.dims[1] and cj[2] >= 0 and cj[2] < g.dims[2]:
                     j = head[cell_index(cj, g)]
                     while j >= 0:
-                        total += w_poly6(wp.length_sq(xi - x[j]), c)
+                        total += w_density(wp.length_sq(xi - x[j]), c)
                         j = next_in_cell[j]
     rho[i] = c.mass * total
     if near[cell_index(ci, g)] != wp.uint8(0):
@@ -211,7 +240,7 @@ def compute_density_sorted(x: wp.array(dtype=wp.vec3), cell_start: wp.array(dtyp
                 first = cell_index(wp.vec3i(cx, cy, wp.max(ci[2] - 1, 0)), g)
                 last = cell_index(wp.vec3i(cx, cy, wp.min(ci[2] + 1, g.dims[2] - 1)), g)
                 for j in range(cell_start[first], cell_end[last]):
-                    total += w_poly6(wp.length_sq(xi - x[j]), c)
+                    total += w_density(wp.length_sq(xi - x[j]), c)
     rho[i] = c.mass * total
     if near[cell_index(ci, g)] != wp.uint8(0):
         rho[i] += boundary_density(xi, f, c)

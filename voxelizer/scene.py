@@ -88,7 +88,9 @@ SCHEMA = {
     "fluid": {"min": (_VEC3, None), "max": (_VEC3, None), "velocity": (_VEC3, [0.0, 0.0, 0.0])},
     "physics": {"rest_density": (_POSITIVE, 1000.0), "viscosity": (_NONNEG, 1.0e-3), "gravity": (_VEC3, [0.0, -9.81, 0.0]),
                 "stiffness": (_POSITIVE, None), "sound_speed": (_POSITIVE, None),
-                "smoothing_ratio": (_POSITIVE, 2.0), "artificial_viscosity": (_NONNEG, 0.05)},
+                "smoothing_ratio": (_POSITIVE, 2.0), "artificial_viscosity": (_NONNEG, 0.05),
+                "formulation": ((lambda v: v in ("consistent", "muller"), 'one of "consistent", "muller"'),
+                                "consistent")},
     "time": {"end": (_POSITIVE, 1.0), "output_rate": (_POSITIVE, 30.0), "dt": (_POSITIVE, None), "cfl": (_POSITIVE, 0.4)},
     "output": {"path": (_STRING, None)},
 }

@@ -17,7 +17,9 @@ BACKOFF = wp.constant(1.0e-3)  # voxels kept between a stopped particle and the 
 class VoxelField:
     """The .vox solid plane (boundary ∪ interior), bits packed along z as in the file, on the device.
 
-    bits: nx·ny·ceil(nz/8) bytes. dims: (nx, ny, nz). origin [m]; inv_size = 1 / voxel size [1/m]."""
+    bits: nx·ny·ceil(nz/8) bytes. dims: (nx, ny, nz). origin [m]; inv_size = 1 / voxel size [1/m]; size [m].
+    The *_d copies are float64: voxel space is computed in double precision, so that a particle on a voxel face
+    is on the same side of it for this code as for exact arithmetic."""
 
     bits: wp.array(dtype=wp.uint8)
     dims: wp.vec3i
@@ -25,6 +27,9 @@ class VoxelField:
     origin: wp.vec3
     inv_size: float
     size: float
+    origin_d: wp.vec3d
+    inv_size_d: wp.float64
+    size_d: wp.float64
 
 
 @wp.func
@@ -36,9 +41,9 @@ def is_solid(f: VoxelField, i: int, j: int, k: int) -> bool:
 
 
 @wp.func
-def to_voxel_space(x: wp.vec3, f: VoxelField) -> wp.vec3:
-    """Eq. 8: world [m] to continuous voxel coordinates (voxel i spans [i, i+1))."""
-    return (x - f.origin) * f.inv_size
+def to_voxel_space(x: wp.vec3, f: VoxelField) -> wp.vec3d:
+    """Eq. 8: world [m] to continuous voxel coordinates (voxel i spans [i, i+1)), in float64."""
+    return wp.cw_mul(wp.vec3d(x) - f.origin_d, wp.vec3d(f.inv_size_d, f.inv_size_d, f.inv_size_d))
 
 
 @wp.func
@@ -48,25 +53,28 @@ def solid_at(x: wp.vec3, f: VoxelField) -> bool:
 
 
 @wp.func
-def first_solid_along(p0: wp.vec3, p1: wp.vec3, f: VoxelField) -> wp.vec4:
+def first_solid_along(p0: wp.vec3d, p1: wp.vec3d, f: VoxelField) -> wp.vec4d:
     """March p0 → p1 (voxel space) through every voxel the segment passes; (t, hit voxel i, j, k) of the first solid
     one, t ∈ [0, 1] the fraction where the segment enters it, or t = 2 when the whole segment is free."""
+    zero = wp.float64(0.0)
+    one = wp.float64(1.0)
+    big = wp.float64(1.0e30)
     cell = wp.vec3i(int(wp.floor(p0[0])), int(wp.floor(p0[1])), int(wp.floor(p0[2])))
     if is_solid(f, cell[0], cell[1], cell[2]):
-        return wp.vec4(0.0, float(cell[0]), float(cell[1]), float(cell[2]))
+        return wp.vec4d(zero, wp.float64(cell[0]), wp.float64(cell[1]), wp.float64(cell[2]))
     d = p1 - p0
     step = wp.vec3i(0, 0, 0)
-    t_max = wp.vec3(1.0e30, 1.0e30, 1.0e30)
-    t_delta = wp.vec3(1.0e30, 1.0e30, 1.0e30)
+    t_max = wp.vec3d(big, big, big)
+    t_delta = wp.vec3d(big, big, big)
     for a in range(3):
-        if d[a] > 0.0:
+        if d[a] > zero:
             step[a] = 1
-            t_max[a] = (float(cell[a] + 1) - p0[a]) / d[a]
-            t_delta[a] = 1.0 / d[a]
-        elif d[a] < 0.0:
+            t_max[a] = (wp.float64(cell[a] + 1) - p0[a]) / d[a]
+            t_delta[a] = one / d[a]
+        elif d[a] < zero:
             step[a] = -1
-            t_max[a] = (float(cell[a]) - p0[a]) / d[a]
-            t_delta[a] = -1.0 / d[a]
+            t_max[a] = (wp.float64(cell[a]) - p0[a]) / d[a]
+            t_delta[a] = -one / d[a]
     # the segment crosses at most |d|₁ + 3 voxel faces
     budget = int(wp.abs(d[0]) + wp.abs(d[1]) + wp.abs(d[2])) + 4
     for _ in range(budget):
@@ -76,17 +84,17 @@ def first_solid_along(p0: wp.vec3, p1: wp.vec3, f: VoxelField) -> wp.vec4:
         if t_max[2] < t_max[a]:
             a = 2
         t = t_max[a]
-        if t > 1.0:
+        if t > one:
             break
         cell[a] = cell[a] + step[a]
         t_max[a] = t_max[a] + t_delta[a]
         if is_solid(f, cell[0], cell[1], cell[2]):
-            return wp.vec4(t, float(cell[0]), float(cell[1]), float(cell[2]))
-    return wp.vec4(2.0, 0.0, 0.0, 0.0)
+            return wp.vec4d(t, wp.float64(cell[0]), wp.float64(cell[1]), wp.float64(cell[2]))
+    return wp.vec4d(wp.float64(2.0), zero, zero, zero)
 
 
 @wp.func
-def solid_gradient(p: wp.vec3, hit: wp.vec3i, f: VoxelField) -> wp.vec3:
+def solid_gradient(p: wp.vec3d, hit: wp.vec3i, f: VoxelField) -> wp.vec3:
     """Eq. 9: n = Σ_j voxel_j ∇W(|p − x_j|) over the solid voxels around the hit voxel (voxel space, support
     NORMAL_RADIUS + ½); points into the solid."""
     radius = float(NORMAL_RADIUS) + 0.5
@@ -98,7 +106,8 @@ def solid_gradient(p: wp.vec3, hit: wp.vec3i, f: VoxelField) -> wp.vec3:
                 j = hit[1] + dj
                 k = hit[2] + dk
                 if is_solid(f, i, j, k):
-                    d = p - wp.vec3(float(i) + 0.5, float(j) + 0.5, float(k) + 0.5)
+                    d = wp.vec3(p - wp.vec3d(wp.float64(i) + wp.float64(0.5), wp.float64(j) + wp.float64(0.5),
+                                             wp.float64(k) + wp.float64(0.5)))
                     r = wp.length(d)
                     if r < radius and r > 1.0e-6:
                         q = radius - r
@@ -115,7 +124,7 @@ def collide(x_prev: wp.array(dtype=wp.vec3), x: wp.array(dtype=wp.vec3), v: wp.a
     p0 = to_voxel_space(x_prev[i], f)
     p1 = to_voxel_space(x[i], f)
     hit = first_solid_along(p0, p1, f)
-    if hit[0] > 1.0:
+    if hit[0] > wp.float64(1.0):
         return
     wp.atomic_add(contacts, 0, 1)
     cell = wp.vec3i(int(hit[1]), int(hit[2]), int(hit[3]))
@@ -123,21 +132,22 @@ def collide(x_prev: wp.array(dtype=wp.vec3), x: wp.array(dtype=wp.vec3), v: wp.a
     n = solid_gradient(entry, cell, f)
     if wp.length_sq(n) < 1.0e-12:
         # a symmetric neighbourhood: fall back to the direction of the step
-        n = p1 - p0
+        n = wp.vec3(p1 - p0)
     n_hat = wp.normalize(n)
     vi = v[i]
     v_slide = vi - n_hat * wp.dot(vi, n_hat)  # eq. 10
-    q1 = p0 + v_slide * (dt * f.inv_size)  # eq. 11, in voxel space
+    q1 = p0 + wp.vec3d(v_slide) * (wp.float64(dt) * f.inv_size_d)  # eq. 11, in voxel space
     again = first_solid_along(p0, q1, f)
-    if again[0] <= 1.0:
+    if again[0] <= wp.float64(1.0):
         # the slide enters a solid too (a corner): stop just before it; the velocity becomes what was travelled,
         # so a particle pinned in a corner cannot store up speed it never moves with
         length = wp.length(q1 - p0)
-        q1 = p0 + (q1 - p0) * wp.max(again[0] - BACKOFF / wp.max(length, 1.0e-9), 0.0)
-        v_slide = (q1 - p0) * (f.size / dt)
-    final = f.origin + q1 * f.size
+        keep = wp.max(again[0] - wp.float64(BACKOFF) / wp.max(length, wp.float64(1.0e-9)), wp.float64(0.0))
+        q1 = p0 + (q1 - p0) * keep
+        v_slide = wp.vec3((q1 - p0) * (f.size_d / wp.float64(dt)))
+    final = wp.vec3(f.origin_d + q1 * f.size_d)
     if solid_at(final, f):
-        final = x_prev[i]  # rounding put it on a solid face: the previous position is free by induction
+        final = x_prev[i]  # rounding to float32 put it on a solid face: the previous position is free
         v_slide = wp.vec3(0.0)
     x[i] = final
     v[i] = v_slide

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 import warnings
@@ -23,10 +24,46 @@ from .writer import TrajectoryWriter, xdmf_path
 
 #: a frame whose compression (ρ − ρ0)/ρ0 exceeds this warns: the stiffness is too low for the flow
 DENSITY_ERROR_WARNING = 0.03
+#: beyond this compression, or with particles faster than sound, weakly compressible SPH has diverged
+DENSITY_ERROR_DIVERGED = 0.5
 
 
 def default_output(scene) -> Path:
     return Path(scene.output["path"]) if scene.output["path"] else Path(f"{scene.name}.h5")
+
+
+@dataclasses.dataclass
+class Setup:
+    """Everything a run needs, on the device, before the first step."""
+
+    scene: object
+    grid: object
+    outcome: object
+    params: sim_params.SimParams
+    solver: Solver
+    removed: dict
+    dt: float
+    substeps: int
+
+
+def prepare(scene_path, *, device=None, neighbors="sorted", collision="swept", cache_directory=None,
+            on_stage: Callable[[str], None] = lambda s: None) -> Setup:
+    """Scene → voxel file (cached) → particles → solver. Raises the input errors run_scene lists."""
+    scene = load_scene(scene_path)
+    on_stage("voxel file")
+    outcome = pipeline.voxelize(pipeline.request_for_scene(scene), cache_directory=cache_directory, device=device)
+    grid = voxelizer.load(outcome.path)
+    positions, velocities, removed = seed(scene.fluid, scene.particle_spacing, grid)
+    if len(positions) == 0:
+        raise SceneError(f"{scene.path}: no fluid particle can start: {removed['outside_domain']} lie outside the "
+                         f"domain and {removed['inside_solid']} inside solids; move the [[fluid]] blocks")
+    params = sim_params.derive(scene, np.asarray(grid.origin))
+    substeps = max(int(math.ceil(params.frame_dt / params.dt - 1e-9)), 1)
+    upper = np.asarray(grid.origin) + np.asarray(grid.shape) * grid.voxel_size
+    solid_packed = np.frombuffer(fileformat.pack_bits(grid.solid()), np.uint8)
+    solver = Solver(params, positions, velocities, solid_packed, grid.shape, grid.origin, grid.voxel_size,
+                    (np.asarray(grid.origin), upper), neighbors=neighbors, collision=collision, device=device)
+    return Setup(scene, grid, outcome, params, solver, removed, params.frame_dt / substeps, substeps)
 
 
 def run_scene(scene_path, *, output=None, end_time=None, device=None, neighbors="sorted", collision="swept",
@@ -37,28 +74,13 @@ def run_scene(scene_path, *, output=None, end_time=None, device=None, neighbors=
     Raises InputFileError, SceneError, GeometryError, VoxFileError (bad input) or SimulationError (NaN/Inf state:
     every earlier frame stays in the file).
     """
-    scene = load_scene(scene_path)
-    on_stage("voxel file")
-    outcome = pipeline.voxelize(pipeline.request_for_scene(scene), cache_directory=cache_directory, device=device)
-    grid = voxelizer.load(outcome.path)
-    positions, velocities, removed = seed(scene.fluid, scene.particle_spacing, grid)
-    if len(positions) == 0:
-        raise SceneError(f"{scene.path}: no fluid particle can start: {removed['outside_domain']} lie outside the "
-                         f"domain and {removed['inside_solid']} inside solids; move the [[fluid]] blocks")
-    params = sim_params.derive(scene, np.asarray(grid.origin))
+    setup = prepare(scene_path, device=device, neighbors=neighbors, collision=collision,
+                    cache_directory=cache_directory, on_stage=on_stage)
+    scene, params, solver, outcome, removed = setup.scene, setup.params, setup.solver, setup.outcome, setup.removed
+    dt, substeps = setup.dt, setup.substeps
     end = float(end_time if end_time is not None else params.end_time)
-    if not end > 0:
-        raise SceneError(f"end time must be positive, not {end}")
-    substeps = max(int(math.ceil(params.frame_dt / params.dt - 1e-9)), 1)
-    dt = params.frame_dt / substeps
     frames = max(int(round(end / params.frame_dt)), 1)
-
-    dev = wp.get_device(device)
-    solid_packed = fileformat.pack_bits(grid.solid())
-    upper = np.asarray(grid.origin) + np.asarray(grid.shape) * grid.voxel_size
-    solver = Solver(params, positions, velocities, np.frombuffer(solid_packed, np.uint8), grid.shape, grid.origin,
-                    grid.voxel_size, (np.asarray(grid.origin), upper), neighbors=neighbors, collision=collision,
-                    device=dev)
+    dev = solver.device
     out = Path(output) if output else default_output(scene)
     attributes = {
         "scene_text": scene.text, "scene_path": str(scene.path), "parameters": params.as_dict(),
@@ -85,8 +107,10 @@ def run_scene(scene_path, *, output=None, end_time=None, device=None, neighbors=
         for frame in range(1, frames + 1):
             solver.advance(substeps, dt)
             diag = dict(solver.diagnostics(), dt=dt)
-            if diag["nonfinite"]:
-                raise SimulationError(_instability_message(frame, frame * params.frame_dt, diag, previous, params, dt))
+            symptom = _divergence(diag, params)
+            if symptom:
+                raise SimulationError(_instability_message(frame, frame * params.frame_dt, symptom, diag, previous,
+                                                           params, dt))
             writer.append(frame * params.frame_dt, solver.steps_done, *solver.state(), diag)
             worst["max_density_error"] = max(worst["max_density_error"], diag["max_density_error"])
             worst["inside_solid"] = max(worst["inside_solid"], diag["inside_solid"])
@@ -111,7 +135,19 @@ def run_scene(scene_path, *, output=None, end_time=None, device=None, neighbors=
     return summary
 
 
-def _instability_message(frame, t, diag, previous, params, dt) -> str:
+def _divergence(diag: dict, params) -> str:
+    """What shows that the state has diverged, or "" when it has not."""
+    if diag["nonfinite"]:
+        return f"the state became NaN or Inf ({diag['nonfinite']} particles)"
+    if diag["max_speed"] > params.sound_speed:
+        return (f"a particle moves at {diag['max_speed']:.3g} m/s, faster than the sound speed "
+                f"{params.sound_speed:.3g} m/s")
+    if diag["max_density_error"] > DENSITY_ERROR_DIVERGED:
+        return f"the fluid is compressed by {diag['max_density_error']:.0%}"
+    return ""
+
+
+def _instability_message(frame, t, symptom, diag, previous, params, dt) -> str:
     speed = previous["max_speed"]
     limit = sim_params.time_step_limit(params.h, params.sound_speed, speed, params.viscosity, params.rest_density,
                                        float(np.linalg.norm(params.gravity)), params.cfl)
@@ -122,5 +158,5 @@ def _instability_message(frame, t, diag, previous, params, dt) -> str:
     else:
         cause = (f"the time step dt = {dt:.3g} s is within the CFL limit {limit:.3g} s; check the stiffness and "
                  "viscosity against the flow")
-    return (f"the state became NaN or Inf in frame {frame} (t = {t:.4g} s, {diag['nonfinite']} particles); "
-            f"likely cause: {cause}; frames 0-{frame - 1} are kept")
+    return (f"the run diverged in frame {frame} (t = {t:.4g} s): {symptom}; likely cause: {cause}; "
+            f"frames 0-{frame - 1} are kept, frame {frame} was not written")

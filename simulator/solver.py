@@ -64,6 +64,9 @@ def make_voxel_field(solid_packed: np.ndarray, shape, origin, voxel_size: float,
     f.origin = wp.vec3(*origin)
     f.inv_size = 1.0 / voxel_size
     f.size = voxel_size
+    f.origin_d = wp.vec3d(*origin)
+    f.inv_size_d = 1.0 / voxel_size
+    f.size_d = voxel_size
     return f
 
 
@@ -105,19 +108,34 @@ class Solver:
         self.cur = 0  # which of the two buffers holds the state
         self._graph = None
         self.steps_done = 0
+        self._update_density()
+
+    def _neighbors_and_density(self):
+        """Neighbour lists and densities of the current state; returns the buffer index holding it."""
+        a, b = self.cur, 1 - self.cur
+        # ids[0] always holds the original index of each slot of the current state
+        if self.neighbors.build(self.x[a], self.v[a], self.ids[0], self.x[b], self.v[b], self.ids[1]):
+            a = b  # the sorted state is in b now
+            self.ids[0], self.ids[1] = self.ids[1], self.ids[0]
+        lists = self.neighbors.arrays()
+        density = sk.compute_density_linked if self.neighbors.name == "linked" else sk.compute_density_sorted
+        wp.launch(density, dim=self.n, device=self.device,
+                  inputs=[self.x[a], *lists, self.cells, self.constants, self.field, self.near_solid],
+                  outputs=[self.rho])
+        return a
+
+    def _update_density(self):
+        """Densities of the initial state, so that frame 0's diagnostics are real."""
+        self.cur = self._neighbors_and_density()
 
     # one step: neighbours, density, forces, kick-drift, collision
     def _step(self, dt: float):
         dev, n, c, g = self.device, self.n, self.constants, self.cells
-        a, b = self.cur, 1 - self.cur
-        if self.neighbors.build(self.x[a], self.v[a], self.ids[a], self.x[b], self.v[b], self.ids[b]):
-            a, b = b, a  # the sorted state is in b now; integrate back into a
+        a = self._neighbors_and_density()
+        b = 1 - a
         lists = self.neighbors.arrays()
-        kind = self.neighbors.name
-        density = sk.compute_density_linked if kind == "linked" else sk.compute_density_sorted
-        accel = sk.compute_acceleration_linked if kind == "linked" else sk.compute_acceleration_sorted
+        accel = sk.compute_acceleration_linked if self.neighbors.name == "linked" else sk.compute_acceleration_sorted
         boundary = [self.field, self.near_solid]
-        wp.launch(density, dim=n, device=dev, inputs=[self.x[a], *lists, g, c, *boundary], outputs=[self.rho])
         wp.launch(accel, dim=n, device=dev, inputs=[self.x[a], self.v[a], self.rho, *lists, g, c, *boundary],
                   outputs=[self.acc])
         wp.launch(sk.kick_drift, dim=n, device=dev, inputs=[self.x[a], self.v[a], self.acc, dt],
@@ -128,8 +146,6 @@ class Solver:
         elif self.collision == "point":
             wp.launch(ck.point_sample_collide, dim=n, device=dev, inputs=[self.x[b], self.x[a], self.v[b], self.field],
                       outputs=[self.contacts])
-        if self.neighbors.reorders:
-            self.ids[0], self.ids[1] = self.ids[1], self.ids[0]
         self.cur = b
 
     def _pair(self, dt: float):

@@ -41,7 +41,7 @@ class VoxFileError(VoxsphError):
 
 
 class SimulationError(VoxsphError):
-    """The simulation state became NaN or Inf; earlier frames are kept."""
+    """The simulation diverged (NaN/Inf, faster than sound, absurd compression); earlier frames are kept."""
 
     exit_code = 8
 
@@ -55,5 +55,5 @@ EXIT_CODES = {
     ResourceError.exit_code: "grid too large for this machine's memory",
     SceneError.exit_code: "scene file invalid (unknown key, wrong type, impossible value)",
     VoxFileError.exit_code: ".vox file damaged, truncated or of an unsupported version",
-    SimulationError.exit_code: "simulation unstable (NaN/Inf state; earlier frames kept)",
+    SimulationError.exit_code: "simulation diverged (NaN/Inf, faster than sound; earlier frames kept)",
 }

@@ -1,0 +1,178 @@
+"""The `simulate` pipeline on CPU: a tank at rest stays at rest, shipped scenes step with no particle in a solid,
+the trajectory file holds the state and opens in ParaView, and user mistakes give their exit codes."""
+
+import json
+import math
+import xml.etree.ElementTree as ET
+
+import h5py
+import numpy as np
+import pytest
+from click.testing import CliRunner
+
+import warp as wp
+from cli.simulate import main
+from conftest import SCENES
+from simulator.run import prepare, run_scene
+
+
+def frame_speeds(path):
+    with h5py.File(path, "r") as f:
+        v = f["particles/fluid/velocity/value"][:]
+        x = f["particles/fluid/position/value"][:]
+        inside = f["observables/inside_solid/value"][:]
+    return np.linalg.norm(v, axis=2), x, inside
+
+
+@pytest.fixture(scope="module")
+def tank_runs(tmp_path_factory):
+    out = tmp_path_factory.mktemp("tank")
+    runs = {}
+    for formulation in ("consistent", "muller"):
+        scene = out / f"tank_{formulation}.toml"
+        text = (SCENES / "tank_at_rest.toml").read_text().replace("[physics]", f'[physics]\nformulation = "{formulation}"')
+        scene.write_text(text.replace('domain = {', 'domain = {').replace("end = 1.0", "end = 1.0"))
+        (out / "meshes").mkdir(exist_ok=True)
+        summary = run_scene(scene, output=out / f"{formulation}.h5", device="cpu", cache_directory=out / "cache")
+        runs[formulation] = (summary, out / f"{formulation}.h5")
+    return runs
+
+
+def test_tank_at_rest_stays_at_rest(tank_runs):
+    summary, path = tank_runs["consistent"]
+    speed, x, inside = frame_speeds(path)
+    column = 0.3
+    scale = math.sqrt(2 * 9.81 * column)  # the speed a collapsing column would reach
+    assert summary["particles"] == 3000 and x.shape[1] == 3000, "no particle may be lost"
+    assert np.all((x >= 0.0) & (x <= np.array([0.4, 0.4, 0.2]))), "every particle stays in the tank"
+    assert inside.max() == 0
+    mean = speed.mean(axis=1)
+    # the cubic lattice settles under gravity (its top layers sink by a third of a spacing), then calms down
+    assert mean[-1] < 0.4 * mean.max(), f"mean speed {mean[-1]:.3f} m/s at the end, peak {mean.max():.3f} m/s"
+    assert mean[-1] < 0.02 * scale, f"mean speed {mean[-1]:.3f} m/s after 1 s"
+    assert speed[-1].max() < 0.15 * scale, f"max speed {speed[-1].max():.3f} m/s after 1 s"
+    assert abs(x[-1][:, 1].mean() - x[0][:, 1].mean()) < 0.01, "the pool's centre of mass must not move"
+
+
+def test_papers_formulation_heats_a_tank_at_rest(tank_runs):
+    """Müller's poly6 density with a spiky pressure force conserves no energy: the same tank gains speed."""
+    ours, _ = frame_speeds(tank_runs["consistent"][1])[:2]
+    paper, _ = frame_speeds(tank_runs["muller"][1])[:2]
+    assert paper[-1].mean() > 3 * ours[-1].mean(), (f"paper formulation: mean speed {paper[-1].mean():.3f} m/s, "
+                                                    f"consistent: {ours[-1].mean():.3f} m/s after 1 s")
+
+
+def test_trajectory_file_matches_the_state_and_xdmf_points_at_it(tmp_path):
+    setup_out = tmp_path / "dam.h5"
+    summary = run_scene(SCENES / "dam_break.toml", output=setup_out, end_time=2 / 30, device="cpu",
+                        cache_directory=tmp_path / "cache")
+    assert summary["frames_written"] == 3  # frame 0 and two more
+    with h5py.File(setup_out, "r") as f:
+        pos = f["particles/fluid/position"]
+        assert pos["value"].shape == (3, summary["particles"], 3)
+        assert np.allclose(pos["time"][:], [0.0, 1 / 30, 2 / 30])
+        assert list(pos["step"][:]) == sorted(pos["step"][:]) and pos["step"][-1] == summary["steps"]
+        assert f["particles/fluid/density/value"].shape == (3, summary["particles"])
+        assert "scene_text" in f["parameters"].attrs and f["parameters"].attrs["vox_key"]
+        params = json.loads(f["parameters"].attrs["parameters"])
+        assert params["stiffness"] == pytest.approx(summary["stiffness"])
+        assert f["observables/inside_solid/value"][:].max() == 0
+        first = pos["value"][0]
+    # frame 0 is the lattice the scene describes
+    setup = prepare(SCENES / "dam_break.toml", device="cpu", cache_directory=tmp_path / "cache")
+    x0, v0, rho0 = setup.solver.state()
+    assert np.allclose(first, x0)
+    tree = ET.parse(tmp_path / "dam.xmf")
+    items = [e.text.strip() for e in tree.iter("DataItem") if e.get("Format") == "HDF"]
+    grids = [g for g in tree.iter("Grid") if g.get("GridType") == "Uniform"]
+    assert len(grids) == 3 and items
+    with h5py.File(setup_out, "r") as f:
+        for item in items:
+            name, dataset = item.split(":")
+            assert name == "dam.h5" and dataset in f
+
+
+def test_final_frame_is_the_solver_state(tmp_path):
+    setup = prepare(SCENES / "tank_at_rest.toml", device="cpu", cache_directory=tmp_path / "cache")
+    setup.solver.advance(7, setup.dt)
+    x, v, rho = setup.solver.state()
+    from simulator.writer import TrajectoryWriter
+
+    writer = TrajectoryWriter(tmp_path / "t.h5", setup.solver.n, {"tool_version": "test"})
+    diag = dict(setup.solver.diagnostics(), dt=setup.dt)
+    writer.append(7 * setup.dt, 7, x, v, rho, diag)
+    writer.close()
+    with h5py.File(tmp_path / "t.h5", "r") as f:
+        assert np.array_equal(f["particles/fluid/position/value"][0], x)
+        assert np.array_equal(f["particles/fluid/velocity/value"][0], v)
+        assert np.array_equal(f["particles/fluid/density/value"][0], rho)
+
+
+@pytest.mark.parametrize("name", ["dam_break", "tank_at_rest", "dragon_box", "dragons_dam_break"])
+@pytest.mark.parametrize("neighbors", ["sorted", "linked"])
+def test_shipped_scenes_step_with_no_particle_in_a_solid(tmp_path, name, neighbors):
+    setup = prepare(SCENES / f"{name}.toml", device="cpu", neighbors=neighbors, cache_directory=tmp_path)
+    assert setup.solver.n > 0
+    setup.solver.advance(3, setup.dt)
+    diag = setup.solver.diagnostics()
+    assert diag["inside_solid"] == 0 and diag["nonfinite"] == 0
+    if name == "dragon_box":
+        assert setup.solver.n == 65536
+
+
+def test_linked_and_sorted_give_the_same_run(tmp_path):
+    runs = []
+    for neighbors in ("linked", "sorted"):
+        setup = prepare(SCENES / "dam_break.toml", device="cpu", neighbors=neighbors, cache_directory=tmp_path)
+        setup.solver.advance(20, setup.dt)
+        runs.append(setup.solver.state())
+    # same physics; the order of summation differs, so agreement is to float32 rounding, amplified over 20 steps
+    assert np.abs(runs[0][0] - runs[1][0]).max() < 1e-4
+    assert np.abs(runs[0][2] - runs[1][2]).max() < 0.5
+
+
+def cli(*args):
+    return CliRunner().invoke(main, [str(a) for a in args])
+
+
+def test_cli_runs_a_scene_and_prints_json(tmp_path):
+    result = cli("scene", SCENES / "dam_break.toml", "-o", tmp_path / "r.h5", "--end-time", 1 / 30, "--device", "cpu",
+                 "--cache-dir", tmp_path / "c", "--json")
+    assert result.exit_code == 0, result.output
+    summary = json.loads(result.stdout)
+    assert summary["frames_written"] == 2 and summary["inside_solid"] == 0 and summary["particles"] == 8000
+
+
+@pytest.mark.parametrize("edit, code, message", [
+    ("missing", 3, "no such scene file"),
+    ("[time]\nend = 0.5", 6, "unknown key 'ned'"),
+    ("[physics]\nrest_density = -3", 6, "rest_density = -3"),
+    ("[[fluid]]\nmin = [5.0, 5.0, 5.0]\nmax = [6.0, 6.0, 6.0]", 6, "no fluid particle can start"),
+])
+def test_cli_user_errors(tmp_path, edit, code, message):
+    scene = tmp_path / "s.toml"
+    if edit != "missing":
+        base = (SCENES / "dam_break.toml").read_text()
+        if "ned" in message:
+            base = base.replace("end = 0.5", "ned = 0.5")
+        elif "rest_density" in edit:
+            base = base.replace("rest_density = 1000.0", "rest_density = -3")
+        else:
+            base = base.replace("min = [0.0, 0.0, 0.0]\nmax = [0.2, 0.4, 0.1]", "min = [5.0, 5.0, 5.0]\nmax = [6.0, 6.0, 6.0]")
+        scene.write_text(base)
+    result = cli("scene", scene, "-o", tmp_path / "r.h5", "--device", "cpu", "--cache-dir", tmp_path / "c")
+    assert result.exit_code == code, result.output
+    assert message in result.output and "Traceback" not in result.output
+    assert not (tmp_path / "r.h5").exists(), "nothing is written for a bad scene"
+
+
+def test_time_step_over_the_cfl_limit_stops_with_the_cause_and_keeps_frames(tmp_path):
+    scene = tmp_path / "fast.toml"
+    scene.write_text((SCENES / "dam_break.toml").read_text().replace("output_rate = 30.0", "output_rate = 30.0\ndt = 0.004"))
+    result = cli("scene", scene, "-o", tmp_path / "r.h5", "--device", "cpu", "--cache-dir", tmp_path / "c")
+    assert result.exit_code == 8, result.output
+    assert "CFL limit" in result.output and "frame" in result.output
+    with h5py.File(tmp_path / "r.h5", "r") as f:
+        frames = f["particles/fluid/position/value"]
+        assert frames.shape[0] >= 1
+        assert np.all(np.isfinite(frames[:])), "no NaN frame is written"

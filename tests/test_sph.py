@@ -1,0 +1,156 @@
+"""SPH building blocks: smoothing kernels by their moments, neighbour sets against brute force."""
+
+import numpy as np
+import pytest
+import warp as wp
+
+from simulator import sph_kernels as sk
+from simulator.neighbors import make_cell_grid, make_neighbors
+from simulator.params import SimParams, lattice_mass, w_density_numpy
+from simulator.solver import make_constants
+
+H = 0.1
+
+
+def constants(formulation="consistent"):
+    p = SimParams(spacing=H / 2, h=H, mass=1.0, rest_density=1000.0, stiffness=1.0, sound_speed=1.0,
+                  viscosity=0.0, gravity=(0.0, 0.0, 0.0), dt=1e-3, dt_limit=1e-3, fixed_dt=False, frame_dt=0.1,
+                  end_time=1.0, column_height=1.0, cfl=0.4, artificial_viscosity=0.0, formulation=formulation)
+    return make_constants(p, voxel_size=H / 2)
+
+
+@wp.kernel
+def sample_kernels(points: wp.array(dtype=wp.vec3), c: sk.Constants, w6: wp.array(dtype=float),
+                   wsp: wp.array(dtype=float), grad: wp.array(dtype=wp.vec3), lap: wp.array(dtype=float)):
+    i = wp.tid()
+    d = points[i]
+    r = wp.length(d)
+    w6[i] = sk.w_poly6(r * r, c)
+    wsp[i] = sk.w_spiky(r * r, c)
+    grad[i] = sk.grad_w_spiky(d, r, c)
+    lap[i] = sk.lap_w_viscosity(r, c)
+
+
+@pytest.fixture(scope="module")
+def moments():
+    n = 96  # midpoint rule on a cube [-h, h]^3
+    axis = (np.arange(n) + 0.5) / n * 2 * H - H
+    pts = np.stack(np.meshgrid(axis, axis, axis, indexing="ij"), -1).reshape(-1, 3)
+    dv = (2 * H / n) ** 3
+    arrays = [wp.zeros(len(pts), dtype=t, device="cpu") for t in (float, float, wp.vec3, float)]
+    wp.launch(sample_kernels, dim=len(pts), inputs=[wp.array(pts, dtype=wp.vec3, device="cpu"), constants()],
+              outputs=arrays, device="cpu")
+    w6, wsp, grad, lap = (a.numpy() for a in arrays)
+    return pts, dv, w6, wsp, grad, lap
+
+
+def test_density_kernels_integrate_to_one(moments):
+    pts, dv, w6, wsp, *_ = moments
+    assert w6.sum() * dv == pytest.approx(1.0, abs=2e-3)
+    assert wsp.sum() * dv == pytest.approx(1.0, abs=2e-3)
+    assert np.all(w6 >= 0) and np.all(wsp >= 0)
+    assert np.all(w6[np.linalg.norm(pts, axis=1) >= H] == 0)
+
+
+def test_spiky_gradient_moments(moments):
+    """∫∇W = 0 and ∫ x ⊗ ∇W = −I: the gradient of a linear field is reproduced exactly."""
+    pts, dv, _, _, grad, _ = moments
+    assert np.abs(grad.sum(axis=0) * dv).max() < 1e-6 / H
+    first = np.einsum("na,nb->ab", pts, grad) * dv
+    assert np.allclose(first, -np.eye(3), atol=5e-3)
+
+
+def test_viscosity_laplacian_is_positive_with_known_integral(moments):
+    pts, dv, _, _, _, lap = moments
+    inside = np.linalg.norm(pts, axis=1) < H
+    assert np.all(lap[inside] > 0)
+    assert lap.sum() * dv == pytest.approx(15.0 / H**2, rel=5e-3)  # 45/(π h⁶) ∫ 4π r² (h − r) dr
+
+
+@pytest.mark.parametrize("formulation", ["consistent", "muller"])
+def test_lattice_mass_gives_rest_density(formulation):
+    s, h, rho0 = 0.02, 0.04, 1000.0
+    m = lattice_mass(s, h, rho0, formulation)
+    offsets = np.arange(-3, 4) * s
+    grid = np.stack(np.meshgrid(offsets, offsets, offsets, indexing="ij"), -1).reshape(-1, 3)
+    assert m * w_density_numpy(np.linalg.norm(grid, axis=1), h, formulation).sum() == pytest.approx(rho0)
+    # the summation overestimates a lattice's density (the spiky kernel by 24% at h = 2s: its peak at r = 0),
+    # which the calibration absorbs; a mass far from ρ0 s³ would mean a wrong kernel normalisation
+    assert m == pytest.approx(rho0 * s**3, rel=0.25)
+
+
+@wp.kernel
+def list_neighbors_linked(x: wp.array(dtype=wp.vec3), head: wp.array(dtype=wp.int32),
+                          next_in_cell: wp.array(dtype=wp.int32), g: sk.CellGrid, h: float,
+                          out: wp.array2d(dtype=wp.int32), count: wp.array(dtype=wp.int32)):
+    i = wp.tid()
+    ci = sk.cell_of(x[i], g)
+    for dx in range(-1, 2):
+        for dy in range(-1, 2):
+            for dz in range(-1, 2):
+                cj = wp.vec3i(ci[0] + dx, ci[1] + dy, ci[2] + dz)
+                if cj[0] >= 0 and cj[0] < g.dims[0] and cj[1] >= 0 and cj[1] < g.dims[1] and cj[2] >= 0 and cj[2] < g.dims[2]:
+                    j = head[sk.cell_index(cj, g)]
+                    while j >= 0:
+                        if wp.length(x[i] - x[j]) < h:
+                            out[i, wp.atomic_add(count, i, 1)] = j
+                        j = next_in_cell[j]
+
+
+@wp.kernel
+def list_neighbors_sorted(x: wp.array(dtype=wp.vec3), start: wp.array(dtype=wp.int32), end: wp.array(dtype=wp.int32),
+                          g: sk.CellGrid, h: float, out: wp.array2d(dtype=wp.int32), count: wp.array(dtype=wp.int32)):
+    i = wp.tid()
+    ci = sk.cell_of(x[i], g)
+    for dx in range(-1, 2):
+        for dy in range(-1, 2):
+            cx = ci[0] + dx
+            cy = ci[1] + dy
+            if cx >= 0 and cx < g.dims[0] and cy >= 0 and cy < g.dims[1]:
+                first = sk.cell_index(wp.vec3i(cx, cy, wp.max(ci[2] - 1, 0)), g)
+                last = sk.cell_index(wp.vec3i(cx, cy, wp.min(ci[2] + 1, g.dims[2] - 1)), g)
+                for j in range(start[first], end[last]):
+                    if wp.length(x[i] - x[j]) < h:
+                        out[i, wp.atomic_add(count, i, 1)] = j
+
+
+@pytest.mark.parametrize("method", ["linked", "sorted"])
+def test_neighbor_sets_match_brute_force(method):
+    rng = np.random.default_rng(7)
+    n, h = 1500, 0.1
+    lower, upper = np.zeros(3), np.array([1.0, 0.6, 0.45])
+    pts = rng.random((n, 3)) * upper
+    pts[:20] = upper - 1e-7  # particles on the far faces and corners of the domain
+    pts[20:40] = 0.0
+    grid = make_cell_grid(lower, upper, h)
+    structure = make_neighbors(method, grid, n, "cpu")
+    x = wp.array(pts.astype(np.float32), dtype=wp.vec3, device="cpu")
+    v = wp.zeros(n, dtype=wp.vec3, device="cpu")
+    ids = wp.array(np.arange(n, dtype=np.int32), device="cpu")
+    x2, v2, ids2 = wp.empty_like(x), wp.empty_like(v), wp.empty_like(ids)
+    reordered = structure.build(x, v, ids, x2, v2, ids2)
+    xs, order = (x2, ids2.numpy()) if reordered else (x, np.arange(n))
+    out = wp.full((n, 200), -1, dtype=wp.int32, device="cpu")
+    count = wp.zeros(n, dtype=wp.int32, device="cpu")
+    kernel = list_neighbors_linked if method == "linked" else list_neighbors_sorted
+    wp.launch(kernel, dim=n, inputs=[xs, *structure.arrays(), grid, h], outputs=[out, count], device="cpu")
+    found = out.numpy()
+    p32 = xs.numpy().astype(np.float64)
+    dist = np.linalg.norm(p32[:, None, :] - p32[None, :, :], axis=-1)
+    for i in range(n):
+        expected = set(np.nonzero(dist[i] < h)[0].tolist())
+        got = set(found[i][found[i] >= 0].tolist())
+        # compare in original ids, so the sorted variant's reordering is accounted for
+        assert {order[j] for j in got} == {order[j] for j in expected}, f"particle {order[i]}"
+    assert count.numpy().max() < 200
+    if reordered:
+        assert sorted(order.tolist()) == list(range(n))
+        cells = np.array([_cell(p, grid) for p in p32])
+        assert np.all(np.diff(cells) >= 0), "the sorted state must be ordered by cell"
+
+
+def _cell(p, grid):
+    dims = np.array([grid.dims[0], grid.dims[1], grid.dims[2]])
+    c = np.clip(np.floor((p - np.array(grid.origin)) * grid.inv_size).astype(int), 0, dims - 1)
+    return (c[0] * dims[1] + c[1]) * dims[2] + c[2]
+

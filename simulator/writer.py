@@ -6,7 +6,9 @@
     /observables/<name>/{value (F,), time, step}   per-frame diagnostics
     /parameters                             attributes: scene text, parameters, .vox key, versions, device
 
-The file is opened in SWMR mode, so it can be read while the run goes on; a killed run keeps every flushed frame.
+The file is open only while a frame is appended: between frames it is closed and consistent, so it can be read
+while the run goes on, and a killed run keeps every frame written before (HDF5's SWMR mode would leave a killed
+file flagged as open, unreadable until `h5clear -s`).
 """
 
 from __future__ import annotations
@@ -26,8 +28,7 @@ class TrajectoryWriter:
         self.path = Path(path)
         self.n = n
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        self.file = h5py.File(self.path, "w", libver="latest")
-        f = self.file
+        f = h5py.File(self.path, "w", locking=False)
         h5md = f.create_group("h5md")
         h5md.attrs["version"] = np.array([1, 1])
         h5md.create_group("creator").attrs.update({"name": "voxsph", "version": attributes.get("tool_version", "")})
@@ -35,13 +36,12 @@ class TrajectoryWriter:
         for key, value in attributes.items():
             params.attrs[key] = value if isinstance(value, (str, int, float)) else json.dumps(value)
         fluid = f.create_group("particles/fluid")
-        self.series = {}
         for name, tail in (("position", (3,)), ("velocity", (3,)), ("density", ())):
-            self.series[name] = self._series(fluid.create_group(name), (n, *tail), np.float32)
+            self._series(fluid.create_group(name), (n, *tail), np.float32)
         observables = f.create_group("observables")
         for name in OBSERVABLES:
-            self.series[name] = self._series(observables.create_group(name), (), np.float64)
-        f.swmr_mode = True
+            self._series(observables.create_group(name), (), np.float64)
+        f.close()
         self.frames = 0
 
     @staticmethod
@@ -56,22 +56,21 @@ class TrajectoryWriter:
 
     def append(self, time: float, step: int, position, velocity, density, diagnostics: dict):
         """Append one frame and flush it to disk."""
-        data = {"position": position, "velocity": velocity, "density": density}
-        data.update({name: diagnostics[name] for name in OBSERVABLES})
-        for name, (value, t, s) in self.series.items():
-            for dataset in (value, t, s):
-                dataset.resize(self.frames + 1, axis=0)
-            value[self.frames] = data[name]
-            t[self.frames] = time
-            s[self.frames] = step
+        data = {"particles/fluid/position": position, "particles/fluid/velocity": velocity,
+                "particles/fluid/density": density}
+        data.update({f"observables/{name}": diagnostics[name] for name in OBSERVABLES})
+        with h5py.File(self.path, "a", locking=False) as f:
+            for group, frame_value in data.items():
+                for key, item in (("value", frame_value), ("time", time), ("step", step)):
+                    dataset = f[f"{group}/{key}"]
+                    dataset.resize(self.frames + 1, axis=0)
+                    dataset[self.frames] = item
+            times = f["particles/fluid/position/time"][:]
         self.frames += 1
-        self.file.flush()
-        write_xdmf(self.path, self.n, self.frames, self.series["position"][1][:])
+        write_xdmf(self.path, self.n, self.frames, times)
 
     def close(self):
-        if self.file:
-            self.file.close()
-            self.file = None
+        """Nothing stays open between frames; kept so callers can treat the writer like a file."""
 
 
 def xdmf_path(h5_path: Path) -> Path:

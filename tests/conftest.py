@@ -16,7 +16,8 @@ if hasattr(wp, "LOG_WARNING"):
 from voxelizer import geometry, pipeline  # noqa: E402
 
 MESHES = Path(__file__).parent / "data" / "meshes"
-SCENES = Path(__file__).parent.parent / "scenes"
+ROOT_DIR = Path(__file__).parent.parent
+SCENES = ROOT_DIR / "scenes"
 
 
 def voxelize_file(path, method="conservative", **grid):

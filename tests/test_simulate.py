@@ -176,3 +176,50 @@ def test_time_step_over_the_cfl_limit_stops_with_the_cause_and_keeps_frames(tmp_
         frames = f["particles/fluid/position/value"]
         assert frames.shape[0] >= 1
         assert np.all(np.isfinite(frames[:])), "no NaN frame is written"
+
+
+def test_a_killed_run_keeps_every_flushed_frame(tmp_path):
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    from conftest import ROOT_DIR
+
+    out = tmp_path / "killed.h5"
+    command = [sys.executable, "-c", "from cli.simulate import main; main()", "scene", str(SCENES / "dam_break.toml"),
+               "-o", str(out), "--device", "cpu", "--cache-dir", str(tmp_path / "c")]
+    proc = subprocess.Popen(command, cwd=ROOT_DIR, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    frames, deadline = 0, time.time() + 240
+    try:
+        while frames < 3 and time.time() < deadline and proc.poll() is None:
+            time.sleep(0.5)
+            if out.exists():
+                try:
+                    with h5py.File(out, "r", locking=False) as f:  # readable while it runs
+                        frames = f["particles/fluid/position/value"].shape[0]
+                except (OSError, KeyError):
+                    pass
+    finally:
+        proc.send_signal(signal.SIGKILL)
+        proc.wait()
+    assert frames >= 3, "the run should have written frames before it was killed"
+    with h5py.File(out, "r") as f:
+        value = f["particles/fluid/position/value"]
+        assert value.shape[0] >= frames
+        assert np.all(np.isfinite(value[:frames]))
+        assert len(f["particles/fluid/position/time"]) == value.shape[0]
+
+
+@pytest.mark.skipif(not wp.is_cuda_available(), reason="no CUDA device here")
+def test_cpu_and_cuda_agree(tmp_path):
+    try:
+        wp.get_device("cpu")
+        states = []
+        for device in ("cpu", "cuda:0"):
+            setup = prepare(SCENES / "dam_break.toml", device=device, cache_directory=tmp_path)
+            setup.solver.advance(20, setup.dt)
+            states.append(setup.solver.state())
+    except Exception as exc:  # GPU machines without the CPU compiler cannot run both
+        pytest.skip(f"cannot run both devices in one process: {exc}")
+    assert np.abs(states[0][0] - states[1][0]).max() < 1e-4

@@ -1,4 +1,4 @@
-"""Neighbour search on uniform cells of edge h: the paper's linked lists, and a counting sort by cell.
+"""Neighbour search on uniform cells (edge h / CELL_REACH): the paper's linked lists, and a counting sort by cell.
 
 - "linked": the paper's "new neighbour linked list": each cell holds the head of a list, a particle is pushed by an
   atomic exchange of its index into the head, and the old head becomes its `next`. No sorting, no reordering.
@@ -15,7 +15,7 @@ import math
 import numpy as np
 import warp as wp
 
-from .sph_kernels import CellGrid, cell_index, cell_of
+from .sph_kernels import CELL_REACH, CellGrid, cell_index, cell_of
 
 METHODS = ("sorted", "linked")
 
@@ -57,12 +57,13 @@ def finish_cell_ranges(cell_start: wp.array(dtype=wp.int32), counts: wp.array(dt
 
 
 def make_cell_grid(lower, upper, h: float) -> CellGrid:
-    """Cells of edge h covering the box [lower, upper] [m]."""
+    """Cells of edge h / CELL_REACH covering the box [lower, upper] [m]."""
     g = CellGrid()
+    size = h / CELL_REACH
     extent = np.asarray(upper, float) - np.asarray(lower, float)
     g.origin = wp.vec3(*np.asarray(lower, float))
-    g.inv_size = 1.0 / h
-    g.dims = wp.vec3i(*[max(int(math.ceil(e / h)), 1) for e in extent])
+    g.inv_size = 1.0 / size
+    g.dims = wp.vec3i(*[max(int(math.ceil(e / size)), 1) for e in extent])
     return g
 
 

@@ -17,6 +17,10 @@ import warp as wp
 
 from .collision_kernels import VoxelField, is_solid
 
+#: cells per support radius h: cells of h/2 and a 5 × 5 × 5 stencil test 2.2× fewer candidate pairs than cells
+#: of h and 3 × 3 × 3 (15.6 h³ of space searched instead of 27 h³, for a ball of 4.2 h³)
+CELL_REACH = wp.constant(2)
+
 
 @wp.struct
 class Constants:
@@ -44,7 +48,7 @@ class Constants:
 
 @wp.struct
 class CellGrid:
-    """Uniform cells of edge `size` [m] from `origin`; `dims` cells per axis."""
+    """Uniform cells of edge h / CELL_REACH [m] from `origin`; `dims` cells per axis."""
 
     origin: wp.vec3
     inv_size: float
@@ -209,9 +213,9 @@ def compute_density_linked(x: wp.array(dtype=wp.vec3), head: wp.array(dtype=wp.i
     xi = x[i]
     ci = cell_of(xi, g)
     total = float(0.0)
-    for dx in range(-1, 2):
-        for dy in range(-1, 2):
-            for dz in range(-1, 2):
+    for dx in range(-CELL_REACH, CELL_REACH + 1):
+        for dy in range(-CELL_REACH, CELL_REACH + 1):
+            for dz in range(-CELL_REACH, CELL_REACH + 1):
                 cj = wp.vec3i(ci[0] + dx, ci[1] + dy, ci[2] + dz)
                 if cj[0] >= 0 and cj[0] < g.dims[0] and cj[1] >= 0 and cj[1] < g.dims[1] and cj[2] >= 0 and cj[2] < g.dims[2]:
                     j = head[cell_index(cj, g)]
@@ -231,14 +235,14 @@ def compute_density_sorted(x: wp.array(dtype=wp.vec3), cell_start: wp.array(dtyp
     xi = x[i]
     ci = cell_of(xi, g)
     total = float(0.0)
-    for dx in range(-1, 2):
-        for dy in range(-1, 2):
+    for dx in range(-CELL_REACH, CELL_REACH + 1):
+        for dy in range(-CELL_REACH, CELL_REACH + 1):
             # cells along z are adjacent in memory: one contiguous run of particles for the three of them
             cx = ci[0] + dx
             cy = ci[1] + dy
             if cx >= 0 and cx < g.dims[0] and cy >= 0 and cy < g.dims[1]:
-                first = cell_index(wp.vec3i(cx, cy, wp.max(ci[2] - 1, 0)), g)
-                last = cell_index(wp.vec3i(cx, cy, wp.min(ci[2] + 1, g.dims[2] - 1)), g)
+                first = cell_index(wp.vec3i(cx, cy, wp.max(ci[2] - CELL_REACH, 0)), g)
+                last = cell_index(wp.vec3i(cx, cy, wp.min(ci[2] + CELL_REACH, g.dims[2] - 1)), g)
                 for j in range(cell_start[first], cell_end[last]):
                     total += w_density(wp.length_sq(xi - x[j]), c)
     rho[i] = c.mass * total
@@ -258,9 +262,9 @@ def compute_acceleration_linked(x: wp.array(dtype=wp.vec3), v: wp.array(dtype=wp
     pi = pressure_of(rho[i], c)
     ci = cell_of(xi, g)
     force = wp.vec3(0.0)
-    for dx in range(-1, 2):
-        for dy in range(-1, 2):
-            for dz in range(-1, 2):
+    for dx in range(-CELL_REACH, CELL_REACH + 1):
+        for dy in range(-CELL_REACH, CELL_REACH + 1):
+            for dz in range(-CELL_REACH, CELL_REACH + 1):
                 cj = wp.vec3i(ci[0] + dx, ci[1] + dy, ci[2] + dz)
                 if cj[0] >= 0 and cj[0] < g.dims[0] and cj[1] >= 0 and cj[1] < g.dims[1] and cj[2] >= 0 and cj[2] < g.dims[2]:
                     j = head[cell_index(cj, g)]
@@ -285,13 +289,13 @@ def compute_acceleration_sorted(x: wp.array(dtype=wp.vec3), v: wp.array(dtype=wp
     pi = pressure_of(rho[i], c)
     ci = cell_of(xi, g)
     force = wp.vec3(0.0)
-    for dx in range(-1, 2):
-        for dy in range(-1, 2):
+    for dx in range(-CELL_REACH, CELL_REACH + 1):
+        for dy in range(-CELL_REACH, CELL_REACH + 1):
             cx = ci[0] + dx
             cy = ci[1] + dy
             if cx >= 0 and cx < g.dims[0] and cy >= 0 and cy < g.dims[1]:
-                first = cell_index(wp.vec3i(cx, cy, wp.max(ci[2] - 1, 0)), g)
-                last = cell_index(wp.vec3i(cx, cy, wp.min(ci[2] + 1, g.dims[2] - 1)), g)
+                first = cell_index(wp.vec3i(cx, cy, wp.max(ci[2] - CELL_REACH, 0)), g)
+                last = cell_index(wp.vec3i(cx, cy, wp.min(ci[2] + CELL_REACH, g.dims[2] - 1)), g)
                 for j in range(cell_start[first], cell_end[last]):
                     if j != i:
                         force += pair_force(xi, vi, pi, rho[i], x[j], v[j], rho[j], c)

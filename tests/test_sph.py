@@ -85,9 +85,9 @@ def list_neighbors_linked(x: wp.array(dtype=wp.vec3), head: wp.array(dtype=wp.in
                           out: wp.array2d(dtype=wp.int32), count: wp.array(dtype=wp.int32)):
     i = wp.tid()
     ci = sk.cell_of(x[i], g)
-    for dx in range(-1, 2):
-        for dy in range(-1, 2):
-            for dz in range(-1, 2):
+    for dx in range(-sk.CELL_REACH, sk.CELL_REACH + 1):
+        for dy in range(-sk.CELL_REACH, sk.CELL_REACH + 1):
+            for dz in range(-sk.CELL_REACH, sk.CELL_REACH + 1):
                 cj = wp.vec3i(ci[0] + dx, ci[1] + dy, ci[2] + dz)
                 if cj[0] >= 0 and cj[0] < g.dims[0] and cj[1] >= 0 and cj[1] < g.dims[1] and cj[2] >= 0 and cj[2] < g.dims[2]:
                     j = head[sk.cell_index(cj, g)]
@@ -102,13 +102,13 @@ def list_neighbors_sorted(x: wp.array(dtype=wp.vec3), start: wp.array(dtype=wp.i
                           g: sk.CellGrid, h: float, out: wp.array2d(dtype=wp.int32), count: wp.array(dtype=wp.int32)):
     i = wp.tid()
     ci = sk.cell_of(x[i], g)
-    for dx in range(-1, 2):
-        for dy in range(-1, 2):
+    for dx in range(-sk.CELL_REACH, sk.CELL_REACH + 1):
+        for dy in range(-sk.CELL_REACH, sk.CELL_REACH + 1):
             cx = ci[0] + dx
             cy = ci[1] + dy
             if cx >= 0 and cx < g.dims[0] and cy >= 0 and cy < g.dims[1]:
-                first = sk.cell_index(wp.vec3i(cx, cy, wp.max(ci[2] - 1, 0)), g)
-                last = sk.cell_index(wp.vec3i(cx, cy, wp.min(ci[2] + 1, g.dims[2] - 1)), g)
+                first = sk.cell_index(wp.vec3i(cx, cy, wp.max(ci[2] - sk.CELL_REACH, 0)), g)
+                last = sk.cell_index(wp.vec3i(cx, cy, wp.min(ci[2] + sk.CELL_REACH, g.dims[2] - 1)), g)
                 for j in range(start[first], end[last]):
                     if wp.length(x[i] - x[j]) < h:
                         out[i, wp.atomic_add(count, i, 1)] = j

@@ -22,7 +22,8 @@ class SimParams:
     mass: particle mass [kg], calibrated so a full lattice neighbourhood sums to rest_density.
     rest_density: ρ0 [kg/m³]. stiffness: k in p = k (ρ − ρ0) [m²/s²] (= c0²). sound_speed: c0 [m/s].
     viscosity: μ [Pa·s]. artificial_viscosity: Monaghan's α (dimensionless). formulation: "consistent" or
-    "muller" (sph_kernels.py says how they differ). gravity: [m/s²]. dt: time step [s]. dt_limit: the CFL/force/viscous bound [s].
+    "muller" (sph_kernels.py says how they differ). gradient_scale: the lattice correction of the pressure
+    gradient (`gradient_scale`; 1 for "muller", which is kept as the paper writes it). gravity: [m/s²]. dt: time step [s]. dt_limit: the CFL/force/viscous bound [s].
     fixed_dt: whether the scene fixed dt. frame_dt: simulated time between output frames [s]. end_time [s].
     column_height: H [m], the tallest fluid column above the lowest point, which sets the expected speed √(2gH).
     """
@@ -44,6 +45,7 @@ class SimParams:
     cfl: float
     artificial_viscosity: float
     formulation: str
+    gradient_scale: float
 
     def as_dict(self) -> dict:
         return dataclasses.asdict(self)
@@ -65,6 +67,20 @@ def lattice_mass(spacing: float, h: float, rest_density: float, formulation: str
     offsets = np.arange(-reach, reach + 1) * spacing
     grid = np.stack(np.meshgrid(offsets, offsets, offsets, indexing="ij"), axis=-1).reshape(-1, 3)
     return rest_density / float(w_density_numpy(np.linalg.norm(grid, axis=1), h, formulation).sum())
+
+
+def gradient_scale(spacing: float, h: float, mass: float, rest_density: float) -> float:
+    """1 / c, where c I = Σ_j V_j (x_j − x_i) ⊗ ∇W_spiky(x_i − x_j) on the particle lattice (exactly I in the
+    continuum). With the calibrated mass the volumes V = m / ρ0 are smaller than s³, and at h = 2s the sum is
+    about 0.8: uncorrected, the pressure gradient would hold water at rest only at 1.25 × ρ0 g depth."""
+    reach = int(math.ceil(h / spacing))
+    offsets = np.arange(-reach, reach + 1) * spacing
+    grid = np.stack(np.meshgrid(offsets, offsets, offsets, indexing="ij"), axis=-1).reshape(-1, 3)
+    r = np.linalg.norm(grid, axis=1)
+    r = r[(r > 0) & (r < h)]
+    spiky = 45.0 / (math.pi * h**6)
+    trace = (mass / rest_density) * float(np.sum(spiky * (h - r) ** 2 * r))  # Σ V (x_j − x_i) · ∇W
+    return 3.0 / trace
 
 
 def time_step_limit(h: float, sound_speed: float, max_speed: float, viscosity: float, rest_density: float,
@@ -101,11 +117,14 @@ def derive(scene, domain_lower: np.ndarray) -> SimParams:
     dt = timing["dt"] if timing["dt"] is not None else dt_limit
     frame_dt = 1.0 / timing["output_rate"]
     formulation = physics["formulation"]
-    return SimParams(spacing=spacing, h=h, mass=lattice_mass(spacing, h, rho0, formulation), rest_density=rho0,
+    mass = lattice_mass(spacing, h, rho0, formulation)
+    scale = gradient_scale(spacing, h, mass, rho0) if formulation == "consistent" else 1.0
+    return SimParams(spacing=spacing, h=h, mass=mass, rest_density=rho0,
                      stiffness=stiffness, sound_speed=sound_speed, viscosity=physics["viscosity"],
                      gravity=tuple(gravity.tolist()), dt=min(dt, frame_dt), dt_limit=dt_limit,
                      fixed_dt=timing["dt"] is not None, frame_dt=frame_dt, end_time=timing["end"],
-                     column_height=column, cfl=timing["cfl"], artificial_viscosity=physics["artificial_viscosity"], formulation=formulation)
+                     column_height=column, cfl=timing["cfl"], artificial_viscosity=physics["artificial_viscosity"], formulation=formulation,
+                     gradient_scale=scale)
 
 
 def _corners(lower, upper):

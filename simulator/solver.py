@@ -53,6 +53,7 @@ def make_constants(p: SimParams, voxel_size: float) -> sk.Constants:
     c.av_alpha_c0 = p.artificial_viscosity * p.sound_speed
     c.av_h = 0.5 * p.h  # the smoothing length of the usual kernels is half of Müller's support radius
     c.muller = 1 if p.formulation == "muller" else 0
+    c.pressure_scale = p.gradient_scale
     return c
 
 

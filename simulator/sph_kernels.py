@@ -28,7 +28,8 @@ class Constants:
     stiffness k [m²/s²]; viscosity μ [Pa·s]; gravity [m/s²]; poly6, spiky, visc: the kernels' normalisations;
     boundary_mass: mass a solid voxel stands for [kg] (a fluid particle's mass scaled to the voxel's volume);
     av_alpha_c0: Monaghan's artificial viscosity α times the sound speed [m/s]; av_h: its length scale [m];
-    muller: 1 for the paper's formulation, 0 for the consistent one."""
+    muller: 1 for the paper's formulation, 0 for the consistent one; pressure_scale: the lattice correction of
+    the pressure gradient (params.gradient_scale)."""
 
     h: float
     h2: float
@@ -44,6 +45,7 @@ class Constants:
     av_alpha_c0: float
     av_h: float
     muller: int
+    pressure_scale: float
 
 
 @wp.struct
@@ -139,7 +141,7 @@ def pair_force(xi: wp.vec3, vi: wp.vec3, pi: float, rhoi: float, xj: wp.vec3, vj
     r = wp.length(d)
     pj = pressure_of(rhoj, c)
     grad = grad_w_spiky(d, r, c)
-    f = grad * pressure_term(pi, rhoi, pj, rhoj, c)
+    f = grad * (pressure_term(pi, rhoi, pj, rhoj, c) * c.pressure_scale)
     f += (vj - vi) * (c.viscosity * lap_w_viscosity(r, c) / rhoj)
     approach = wp.dot(vi - vj, d)
     if approach < 0.0:
@@ -183,7 +185,7 @@ def boundary_pressure_acceleration(xi: wp.vec3, pi: float, rhoi: float, f: Voxel
                     xb = f.origin + wp.vec3(float(i) + 0.5, float(j) + 0.5, float(k) + 0.5) * f.size
                     d = xi - xb
                     total += grad_w_spiky(d, wp.length(d), c)
-    return total * (-c.boundary_mass * pi / (rhoi * rhoi))
+    return total * (-c.boundary_mass * c.pressure_scale * pi / (rhoi * rhoi))
 
 
 @wp.kernel

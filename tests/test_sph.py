@@ -15,7 +15,8 @@ H = 0.1
 def constants(formulation="consistent"):
     p = SimParams(spacing=H / 2, h=H, mass=1.0, rest_density=1000.0, stiffness=1.0, sound_speed=1.0,
                   viscosity=0.0, gravity=(0.0, 0.0, 0.0), dt=1e-3, dt_limit=1e-3, fixed_dt=False, frame_dt=0.1,
-                  end_time=1.0, column_height=1.0, cfl=0.4, artificial_viscosity=0.0, formulation=formulation)
+                  end_time=1.0, column_height=1.0, cfl=0.4, artificial_viscosity=0.0, formulation=formulation,
+                  gradient_scale=1.0)
     return make_constants(p, voxel_size=H / 2)
 
 

@@ -25,8 +25,10 @@ def seed(blocks, spacing: float, grid: VoxelGrid):
     solid = grid.solid()
     shape = np.asarray(grid.shape)
     for block in blocks:
-        points = lattice(block.lower, block.upper, spacing)
-        idx = np.floor((points - np.asarray(grid.origin)) / grid.voxel_size).astype(np.int64)
+        # the kernels hold positions in float32 and find voxels as (x - origin) · (1 / d) in float64: decide here the
+        # same way, or a lattice point on a voxel face can start in a voxel the kernels call solid
+        points = lattice(block.lower, block.upper, spacing).astype(np.float32).astype(np.float64)
+        idx = np.floor((points - np.asarray(grid.origin)) * (1.0 / grid.voxel_size)).astype(np.int64)
         inside_grid = np.all((idx >= 0) & (idx < shape), axis=1)
         removed["outside_domain"] += int(np.count_nonzero(~inside_grid))
         points, idx = points[inside_grid], idx[inside_grid]

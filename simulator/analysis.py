@@ -1,0 +1,66 @@
+"""Measurements on trajectory files, against experiments and hydrostatics (validation tests and benchmarks)."""
+
+from __future__ import annotations
+
+import json
+import h5py
+import numpy as np
+
+GRAVITY = 9.81
+
+
+def read_run(path):
+    """(times (F,), positions (F, N, 3), densities (F, N), parameters dict) of a trajectory file."""
+    with h5py.File(path, "r") as f:
+        return (f["particles/fluid/position/time"][:], f["particles/fluid/position/value"][:],
+                f["particles/fluid/density/value"][:], json.loads(f["parameters"].attrs["parameters"]))
+
+
+def surge_front(positions: np.ndarray, axis: int = 0, quantile: float = 99.9) -> np.ndarray:
+    """Leading edge of the fluid along `axis` per frame [m]: a high quantile, so a lone splashed particle does not
+    move the front."""
+    return np.percentile(positions[:, :, axis], quantile, axis=1)
+
+
+def martin_moyce_error(times, fronts, column_width: float, reference_csv, t_max: float = 3.0) -> dict:
+    """RMS relative error of the surge front against Martin & Moyce's Z = x/a at T = t √(2g/a) ≤ t_max.
+
+    The reference points are compared with the simulated front interpolated at their times; points before the
+    first simulated motion or after the last frame are left out.
+    """
+    ref = np.loadtxt(reference_csv, delimiter=",", skiprows=1)
+    T = np.asarray(times) * np.sqrt(2.0 * GRAVITY / column_width)
+    Z = np.asarray(fronts) / column_width
+    use = (ref[:, 0] <= t_max) & (ref[:, 0] <= T[-1])
+    simulated = np.interp(ref[use, 0], T, Z)
+    relative = (simulated - ref[use, 1]) / ref[use, 1]
+    return {"points": int(use.sum()), "rms_relative_error": float(np.sqrt(np.mean(relative**2))),
+            "max_relative_error": float(np.abs(relative).max()), "mean_relative_error": float(relative.mean()),
+            "T": ref[use, 0].tolist(), "Z_reference": ref[use, 1].tolist(), "Z_simulated": simulated.tolist()}
+
+
+def hydrostatic_profile(positions: np.ndarray, densities: np.ndarray, params: dict, lower, upper,
+                        vertical: int = 1) -> dict:
+    """Pressure p = k (ρ − ρ0) against ρ0 g depth for one frame: mean ratios in depth bands, apart for the
+    interior and for particles within two smoothing lengths of a wall; and the free surface height."""
+    lower, upper = np.asarray(lower, float), np.asarray(upper, float)
+    k, rho0, h, s = params["stiffness"], params["rest_density"], params["h"], params["spacing"]
+    pressure = np.maximum(k * (densities - rho0), 0.0)
+    surface = float(np.percentile(positions[:, vertical], 99.5) + 0.5 * s)
+    depth = surface - positions[:, vertical]
+    sides = [a for a in range(3) if a != vertical]
+    wall_distance = np.minimum(positions - lower, upper - positions)
+    near_wall = (wall_distance[:, sides].min(axis=1) < 2 * h) | (wall_distance[:, vertical] < 2 * h)
+    bands = np.arange(2 * h, surface - lower[vertical] - 2 * h + 1e-12, 2 * h)
+    rows = []
+    for top, bottom in zip(bands[:-1], bands[1:]):
+        band = (depth >= top) & (depth < bottom)
+        row = {"depth": float(0.5 * (top + bottom))}
+        for name, mask in (("interior", band & ~near_wall), ("near_wall", band & near_wall)):
+            if mask.any():
+                row[name] = float(pressure[mask].mean() / (rho0 * GRAVITY * depth[mask].mean()))
+        rows.append(row)
+    return {"surface": surface, "bands": rows,
+            "worst_interior": max((abs(r["interior"] - 1) for r in rows if "interior" in r), default=float("nan")),
+            "worst_near_wall": max((abs(r["near_wall"] - 1) for r in rows if "near_wall" in r), default=float("nan"))}
+

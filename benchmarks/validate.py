@@ -1,0 +1,106 @@
+"""Validation runs: dam break against Martin & Moyce (surge front, T ≤ 3), hydrostatic tank over 10 s.
+
+    python benchmarks/validate.py --device cpu --spacings 0.02,0.01           # the 2-core CPU
+    python benchmarks/validate.py --device cuda --spacings 0.01,0.005,0.0025  # finer, on a GPU
+
+Writes benchmarks/results/validate-<device>.json and prints a table.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import tempfile
+import time
+import warnings
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+import warp as wp  # noqa: E402
+
+wp.config.quiet = True
+if hasattr(wp, "LOG_WARNING"):
+    wp.config.log_level = wp.LOG_WARNING
+
+from simulator import analysis  # noqa: E402
+from simulator.run import run_scene  # noqa: E402
+
+CURVES = ROOT / "tests/data/validation"
+
+
+def variant(directory: Path, name: str, **replace) -> Path:
+    text = (ROOT / "scenes" / f"{name}.toml").read_text()
+    for old, new in replace.items():
+        text = text.replace(old, new)
+    path = directory / f"{name}-{abs(hash(tuple(replace.items())))}.toml"
+    path.write_text(text)
+    return path
+
+
+def dam_break(directory: Path, spacing: float, device: str) -> dict:
+    scene = variant(directory, "dam_break", **{"particle_spacing = 0.01": f"particle_spacing = {spacing}",
+                                               "end = 0.5": "end = 0.35", "output_rate = 30.0": "output_rate = 100.0"})
+    out = directory / f"dam_{spacing}.h5"
+    summary = run_scene(scene, output=out, device=device, cache_directory=directory / "cache")
+    t, x, _, _ = analysis.read_run(out)
+    fronts = analysis.surge_front(x)
+    errors = {c.stem: analysis.martin_moyce_error(t, fronts, 0.2, c) for c in sorted(CURVES.glob("martin_moyce*.csv"))}
+    return {"case": "dam_break", "spacing": spacing, "particles": summary["particles"], "wall_s": summary["wall_s"],
+            "max_density_error": summary["max_density_error"], "front_error": errors}
+
+
+def tank(directory: Path, spacing: float, end: float, device: str) -> dict:
+    scene = variant(directory, "tank_at_rest", **{"particle_spacing = 0.02": f"particle_spacing = {spacing}",
+                                                  "end = 1.0": f"end = {end}", "output_rate = 20.0": "output_rate = 4.0"})
+    out = directory / f"tank_{spacing}.h5"
+    summary = run_scene(scene, output=out, device=device, cache_directory=directory / "cache")
+    t, x, rho, params = analysis.read_run(out)
+    speeds = [float(np.linalg.norm(x[i] - x[i - 1], axis=1).max() / (t[i] - t[i - 1])) for i in range(1, len(t))]
+    profiles = [analysis.hydrostatic_profile(x[i], rho[i], params, (0, 0, 0), (0.4, 0.4, 0.2)) for i in range(len(t))]
+    return {"case": "tank_at_rest", "spacing": spacing, "particles": summary["particles"], "end": end,
+            "wall_s": summary["wall_s"], "max_density_error": summary["max_density_error"],
+            "surface": [p["surface"] for p in profiles], "times": t.tolist(),
+            "centre_of_mass_y": x[:, :, 1].mean(axis=1).tolist(), "max_displacement_speed": speeds,
+            "final_profile": profiles[-1]}
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--device", default=None)
+    parser.add_argument("--spacings", default="0.02,0.01", help="dam break particle spacings [m]")
+    parser.add_argument("--tank-spacing", type=float, default=0.02)
+    parser.add_argument("--tank-end", type=float, default=10.0)
+    parser.add_argument("--out", type=Path, default=None)
+    args = parser.parse_args()
+    wp.init()
+    device = wp.get_device(args.device).alias
+    rows = []
+    warnings.simplefilter("ignore")
+    with tempfile.TemporaryDirectory() as tmp:
+        tmp = Path(tmp)
+        for spacing in (float(s) for s in args.spacings.split(",")):
+            row = dam_break(tmp, spacing, device)
+            rows.append(row)
+            errs = ", ".join(f"{k[-12:]} {v['rms_relative_error']:.1%}" for k, v in row["front_error"].items())
+            print(f"dam_break s={spacing} n={row['particles']}: front RMS {errs}; max density error "
+                  f"{row['max_density_error']:.1%} ({row['wall_s']:.0f} s)", flush=True)
+        row = tank(tmp, args.tank_spacing, args.tank_end, device)
+        rows.append(row)
+        p = row["final_profile"]
+        print(f"tank_at_rest s={args.tank_spacing} {args.tank_end:g} s: surface {row['surface'][0]:.4f} -> "
+              f"{row['surface'][-1]:.4f} m (block top 0.3), pressure/hydrostatic worst interior {p['worst_interior']:.1%}, "
+              f"near wall {p['worst_near_wall']:.1%}, last max speed {row['max_displacement_speed'][-1]:.4f} m/s", flush=True)
+    report = {"device": device, "card": wp.get_device(device).name, "warp": wp.__version__,
+              "date": time.strftime("%Y-%m-%d"), "rows": rows}
+    out = args.out or ROOT / "benchmarks/results" / f"validate-{device.split(':')[0]}.json"
+    out.write_text(json.dumps(report, indent=1))
+    print(f"wrote {out}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,119 @@
+"""Charts of speed against accuracy from the benchmark JSON files, each with its Pareto front and the default marked.
+
+    python benchmarks/plot_tradeoffs.py     # reads benchmarks/results/*.json, writes benchmarks/charts/*.png
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")  # no display needed
+import matplotlib.pyplot as plt  # noqa: E402
+
+ROOT = Path(__file__).resolve().parent
+RESULTS, CHARTS = ROOT / "results", ROOT / "charts"
+
+
+def pareto(points):
+    """Indices of the points no other point beats on both axes (x: cost, lower better; y: error, lower better)."""
+    front = []
+    for i, (x, y) in enumerate(points):
+        if not any((x2 <= x and y2 <= y) and (x2 < x or y2 < y) for j, (x2, y2) in enumerate(points) if j != i):
+            front.append(i)
+    return sorted(front, key=lambda i: points[i][0])
+
+
+def cfl_chart(report, out):
+    rows = [r for r in report["cfl"] if not r["diverged"]]
+    cost = [1.0 / r["simulated_per_wall_s"] for r in rows]  # wall seconds per simulated second
+    error = [100 * r["max_density_error"] for r in rows]
+    fig, ax = plt.subplots(figsize=(6, 4))
+    ax.plot(cost, error, "o", color="tab:blue")
+    for r, x, y in zip(rows, cost, error):
+        ax.annotate(f"CFL {r['cfl']:g}", (x, y), textcoords="offset points", xytext=(4, 4), fontsize=8)
+    front = pareto(list(zip(cost, error)))
+    ax.plot([cost[i] for i in front], [error[i] for i in front], "-", color="tab:orange", label="Pareto front")
+    default = [i for i, r in enumerate(rows) if r["cfl"] == report["default_cfl"]]
+    if default:
+        ax.plot(cost[default[0]], error[default[0]], "*", ms=16, color="tab:red", label=f"default CFL {report['default_cfl']}")
+    diverged = [r["cfl"] for r in report["cfl"] if r["diverged"]]
+    title = "dam_break, spacing 0.01: time step against density error"
+    ax.set_title(title + (f"\n(diverged: CFL {', '.join(map(str, diverged))})" if diverged else ""), fontsize=9)
+    ax.set_xlabel(f"wall seconds per simulated second ({report['card']})")
+    ax.set_ylabel("max density error over the run [%]")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(out, dpi=120)
+    plt.close(fig)
+
+
+def neighbor_chart(report, out):
+    fig, ax = plt.subplots(figsize=(6, 4))
+    for method, style in (("sorted", "o-"), ("linked", "s--")):
+        rows = [r for r in report["neighbors"] if r["neighbors"] == method]
+        ax.plot([r["particles"] for r in rows], [r["ms_per_step"] for r in rows], style,
+                label=method + (" (default)" if method == "sorted" else " (the paper's)"))
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlabel("particles (dragon_box, scaled)")
+    ax.set_ylabel(f"ms per step, swept collision ({report['card']})")
+    ax.set_title("neighbour search: time per step against particle count", fontsize=9)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(out, dpi=120)
+    plt.close(fig)
+
+
+def voxel_chart(gpu, cpu, out, default_resolution=128):
+    """Voxel size against time (GPU) and against accuracy (CPU run), both methods, dragon and armadillo."""
+    fig, axes = plt.subplots(1, 2, figsize=(10, 4))
+    for mesh, marker in (("dragon_50k", "o"), ("armadillo_86k", "s")):
+        for method, color in (("conservative", "tab:blue"), ("paper", "tab:green")):
+            timing = {r["resolution"]: r for r in gpu["rows"] if r["mesh"] == mesh and r["method"] == method}
+            acc = {r["resolution"]: r["accuracy"] for r in cpu["rows"]
+                   if r["mesh"] == mesh and r["method"] == method and "accuracy" in r}
+            res = sorted(timing)
+            axes[0].plot([1.0 / n for n in res], [timing[n]["voxelize_s"] * 1e3 for n in res], marker + "-",
+                         color=color, label=f"{method}, {mesh}")
+            ares = sorted(acc)
+            gaps = [acc[n]["surface_samples_missed"] / 1e4 for n in ares]  # % of 10⁶ samples
+            axes[1].plot([1.0 / n for n in ares], gaps, marker + "-", color=color, label=f"{method}, {mesh}")
+    for ax in axes:
+        ax.axvline(1.0 / default_resolution, color="tab:red", ls=":", label=f"default: 1/{default_resolution} of the longest side")
+        ax.set_xscale("log")
+        ax.set_xlabel("voxel size / longest side of the mesh")
+    axes[0].set_yscale("log")
+    axes[0].set_ylabel(f"voxelize time [ms] ({gpu['card']})")
+    axes[1].set_ylabel("shell gaps: surface samples outside the boundary [%]")
+    axes[0].set_title("voxel size against time", fontsize=9)
+    axes[1].set_title("voxel size against accuracy (CPU run, 10⁶ surface samples)", fontsize=9)
+    axes[1].legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(out, dpi=120)
+    plt.close(fig)
+
+
+def main():
+    CHARTS.mkdir(exist_ok=True)
+    made = []
+    tradeoffs = RESULTS / "tradeoffs-cuda.json"
+    if tradeoffs.exists():
+        report = json.loads(tradeoffs.read_text())
+        if "cfl" in report:
+            cfl_chart(report, CHARTS / "cfl.png")
+            made.append("cfl.png")
+        if "neighbors" in report:
+            neighbor_chart(report, CHARTS / "neighbors.png")
+            made.append("neighbors.png")
+    gpu, cpu = RESULTS / "voxelize-cuda.json", RESULTS / "voxelize-cpu.json"
+    if gpu.exists() and cpu.exists():
+        voxel_chart(json.loads(gpu.read_text()), json.loads(cpu.read_text()), CHARTS / "voxelize.png")
+        made.append("voxelize.png")
+    print("wrote", ", ".join(made) or "nothing (no results yet)")
+
+
+if __name__ == "__main__":
+    main()

@@ -158,5 +158,6 @@ def _instability_message(frame, t, symptom, diag, previous, params, dt) -> str:
     else:
         cause = (f"the time step dt = {dt:.3g} s is within the CFL limit {limit:.3g} s; check the stiffness and "
                  "viscosity against the flow")
+    kept = "frame 0 is kept" if frame == 1 else f"frames 0-{frame - 1} are kept"
     return (f"the run diverged in frame {frame} (t = {t:.4g} s): {symptom}; likely cause: {cause}; "
-            f"frames 0-{frame - 1} are kept, frame {frame} was not written")
+            f"{kept}, frame {frame} was not written")

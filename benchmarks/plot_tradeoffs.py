@@ -99,15 +99,17 @@ def voxel_chart(gpu, cpu, out, default_resolution=128):
 def main():
     CHARTS.mkdir(exist_ok=True)
     made = []
-    tradeoffs = RESULTS / "tradeoffs-cuda.json"
-    if tradeoffs.exists():
+    # the GPU's run where there is one, else the CPU's
+    for tradeoffs in (RESULTS / "tradeoffs-cpu.json", RESULTS / "tradeoffs-cuda.json"):
+        if not tradeoffs.exists():
+            continue
         report = json.loads(tradeoffs.read_text())
         if "cfl" in report:
             cfl_chart(report, CHARTS / "cfl.png")
-            made.append("cfl.png")
+            made.append(f"cfl.png ({tradeoffs.name})")
         if "neighbors" in report:
             neighbor_chart(report, CHARTS / "neighbors.png")
-            made.append("neighbors.png")
+            made.append(f"neighbors.png ({tradeoffs.name})")
     gpu, cpu = RESULTS / "voxelize-cuda.json", RESULTS / "voxelize-cpu.json"
     if gpu.exists() and cpu.exists():
         voxel_chart(json.loads(gpu.read_text()), json.loads(cpu.read_text()), CHARTS / "voxelize.png")

@@ -110,6 +110,14 @@ def main():
         if "neighbors" in report:
             neighbor_chart(report, CHARTS / "neighbors.png")
             made.append(f"neighbors.png ({tradeoffs.name})")
+    simulate = RESULTS / "simulate-cuda.json"
+    if "neighbors.png" not in " ".join(made) and simulate.exists():
+        # two sizes from the simulate benchmark until tradeoffs.py has swept four
+        report = json.loads(simulate.read_text())
+        rows = [dict(r, ms_per_step=1e3 / r["steps_per_s"]) for r in report["rows"]
+                if r["code"] == "voxsph" and r["collision"] == "swept"]
+        neighbor_chart(dict(report, neighbors=rows), CHARTS / "neighbors.png")
+        made.append("neighbors.png (simulate-cuda.json)")
     gpu, cpu = RESULTS / "voxelize-cuda.json", RESULTS / "voxelize-cpu.json"
     if gpu.exists() and cpu.exists():
         voxel_chart(json.loads(gpu.read_text()), json.loads(cpu.read_text()), CHARTS / "voxelize.png")

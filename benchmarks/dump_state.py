@@ -2,19 +2,12 @@
 process (the GPU machines have no CPU JIT): python benchmarks/dump_state.py --device cuda --out cuda.npz"""
 
 import argparse
-import sys
 from pathlib import Path
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT))
+from common import ROOT  # noqa: E402  (puts the repository on sys.path, quiets Warp)
 
-import warp as wp  # noqa: E402
-
-wp.config.quiet = True
-if hasattr(wp, "LOG_WARNING"):
-    wp.config.log_level = wp.LOG_WARNING
 
 from simulator.run import prepare  # noqa: E402
 

@@ -12,20 +12,14 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 import tempfile
 import time
 import warnings
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT))
+from common import ROOT  # noqa: E402  (puts the repository on sys.path, quiets Warp)
 
 import warp as wp  # noqa: E402
-
-wp.config.quiet = True
-if hasattr(wp, "LOG_WARNING"):
-    wp.config.log_level = wp.LOG_WARNING
 
 from simulate_bench import scaled_scene, time_ours  # noqa: E402
 from simulator.run import run_scene  # noqa: E402

@@ -154,13 +154,6 @@ def collide(x_prev: wp.array(dtype=wp.vec3), x: wp.array(dtype=wp.vec3), v: wp.a
 
 
 @wp.kernel
-def count_inside_solid(x: wp.array(dtype=wp.vec3), f: VoxelField, inside_solid: wp.array(dtype=wp.int32)):
-    i = wp.tid()
-    if solid_at(x[i], f):
-        wp.atomic_add(inside_solid, 0, 1)
-
-
-@wp.kernel
 def point_sample_collide(x: wp.array(dtype=wp.vec3), x_prev: wp.array(dtype=wp.vec3), v: wp.array(dtype=wp.vec3),
                          f: VoxelField, contacts: wp.array(dtype=wp.int32)):
     """The failure the paper describes, kept for comparison: test only the new position; a particle that jumped a

@@ -6,6 +6,7 @@ The key hashes everything that determines the result, so the same inputs never v
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import hashlib
 import json
@@ -148,7 +149,7 @@ def voxelize(request: Request, *, cache_directory=None, output=None, device=None
     directory = cache.cache_dir(cache_directory)
     target = cache.cached_path(directory, key) if use_cache else Path(output)
     start = time.perf_counter()
-    with cache.build_lock(directory, key) if use_cache else _nothing():
+    with cache.build_lock(directory, key) if use_cache else contextlib.nullcontext():
         if use_cache and target.exists():
             try:
                 header = fileformat.read_header(target)
@@ -177,14 +178,6 @@ def voxelize(request: Request, *, cache_directory=None, output=None, device=None
 def _copy_out(source: Path, output) -> None:
     if output is not None and Path(output).resolve() != Path(source).resolve():
         fileformat.write_atomic(Path(output), Path(source).read_bytes())
-
-
-class _nothing:
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *exc):
-        return False
 
 
 def _summary(header: dict, path: Path, key: str, hit: bool, times: dict) -> dict:

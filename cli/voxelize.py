@@ -75,6 +75,8 @@ def _describe(s: dict) -> str:
         f"  boundary voxels {s['boundary_voxels']:,}, solid voxels {s['solid_voxels']:,}",
         f"  planes {s['raw_bytes']:,} bytes packed, file {s['file_bytes']:,} bytes compressed",
     ]
+    if s.get("shell_gap_voxels"):
+        lines.append(f"  shell gaps {s['shell_gap_voxels']:,} (interior voxels touching free ones)")
     if s.get("undecided_voxels"):
         lines.append(f"  undecided voxels {s['undecided_voxels']:,} (open surfaces: inside/outside unknown, "
                      "taken as outside)")

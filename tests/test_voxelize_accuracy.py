@@ -66,6 +66,7 @@ def test_shell_is_conservative_and_leak_free(name, tmp_root):
     grid, vertices, faces, inside = case(name, "conservative", tmp_root)
     assert untouched_surface_points(grid, vertices, faces) == 0, "a surface point lies in a non-boundary voxel"
     assert leaks_from_outside(grid.boundary, inside) == 0, "a flood fill from outside reached an inside voxel"
+    assert grid.meta["counts"]["shell_gap_voxels"] == 0, "the tool's own gap check must agree"
 
 
 def test_sealed_void_is_found_and_left_empty(tmp_root):
@@ -98,6 +99,7 @@ def test_paper_method_misses_grazing_surfaces(name, tmp_root):
     assert missed > 1000, f"expected the depth maps to miss grazing surfaces, missed only {missed} of 200000 points"
     assert leaks > 0, "expected a flood fill to leak through the paper's shell"
     assert np.count_nonzero(paper.boundary) < np.count_nonzero(ours.boundary)
+    assert paper.meta["counts"]["shell_gap_voxels"] > 0, "the tool must report the paper method's gaps"
 
 
 @pytest.mark.parametrize("name", ["dragon_22k.ply", "armadillo_86k.obj"])

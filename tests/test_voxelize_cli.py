@@ -148,3 +148,13 @@ def test_info_names_a_damaged_file(tmp_path):
 def test_help_lists_the_exit_codes():
     result = run("mesh", "--help")
     assert result.exit_code == 0 and "Exit codes" in result.output and "5 grid too large" in result.output
+
+
+def test_paper_method_says_its_shell_has_gaps(tmp_path):
+    result = run("mesh", MESHES / "dragon_22k.ply", "--resolution", "40", "--method", "paper", "--cache-dir", tmp_path,
+                 "--device", "cpu", "--json")
+    assert result.exit_code == 0
+    assert "shell has gaps" in result.stderr and "--method conservative" in result.stderr
+    assert json.loads(result.stdout)["shell_gap_voxels"] > 0
+    ours = run("mesh", MESHES / "dragon_22k.ply", "--resolution", "40", "--cache-dir", tmp_path, "--device", "cpu")
+    assert ours.exit_code == 0 and "gaps" not in ours.stderr

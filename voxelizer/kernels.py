@@ -17,6 +17,7 @@ UNBALANCED_BIT = 8
 #: counters written by `combine_conservative`
 COUNTER_UNDECIDED = 0
 COUNTER_DISAGREE = 1
+COUNTER_SHELL_GAPS = 2
 
 
 @wp.func
@@ -395,3 +396,28 @@ def pack_along_z(plane: wp.array(dtype=wp.uint8), nz: int, nbytes: int, packed: 
             if plane[column * nz + k] != wp.uint8(0):
                 value = value | (1 << bit)
     packed[tid] = wp.uint8(value)
+
+
+@wp.kernel
+def count_shell_gaps(boundary: wp.array(dtype=wp.uint8), interior: wp.array(dtype=wp.uint8), nx: int, ny: int,
+                     nz: int, counters: wp.array(dtype=wp.int32)):
+    """Interior voxels with a free 26-neighbour: places where the boundary shell does not separate material from
+    free space, so a particle could step from one into the other. The conservative method leaves none (the segment
+    between the two centres crosses the surface in one of the two voxels, which is then boundary)."""
+    idx = wp.tid()
+    if interior[idx] == wp.uint8(0):
+        return
+    k = idx % nz
+    j = (idx / nz) % ny
+    i = idx / (ny * nz)
+    for di in range(-1, 2):
+        for dj in range(-1, 2):
+            for dk in range(-1, 2):
+                a = i + di
+                b = j + dj
+                c = k + dk
+                if a >= 0 and a < nx and b >= 0 and b < ny and c >= 0 and c < nz:
+                    n = (a * ny + b) * nz + c
+                    if boundary[n] == wp.uint8(0) and interior[n] == wp.uint8(0):
+                        wp.atomic_add(counters, COUNTER_SHELL_GAPS, 1)
+                        return

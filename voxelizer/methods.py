@@ -144,7 +144,7 @@ def voxelize_soup(soup: Soup, spec: GridSpec, method: str = "conservative", devi
     state = wp.zeros(spec.count, dtype=wp.uint8, device=device)
     boundary = wp.zeros(spec.count, dtype=wp.uint8, device=device)
     interior = wp.empty(spec.count, dtype=wp.uint8, device=device)
-    counters = wp.zeros(2, dtype=wp.int32, device=device)
+    counters = wp.zeros(3, dtype=wp.int32, device=device)
     stages.done("upload")
 
     for axis in range(3):
@@ -171,6 +171,9 @@ def voxelize_soup(soup: Soup, spec: GridSpec, method: str = "conservative", devi
         wp.launch(kernels.combine_depth_maps, dim=spec.count, device=device,
                   inputs=[state, boundary], outputs=[interior])
     stages.done("combine")
+    wp.launch(kernels.count_shell_gaps, dim=spec.count, device=device, inputs=[boundary, interior, nx, ny, nz],
+              outputs=[counters])
+    stages.done("check")
 
     nbytes = (nz + 7) // 8
     packed = {}
@@ -180,12 +183,13 @@ def voxelize_soup(soup: Soup, spec: GridSpec, method: str = "conservative", devi
         packed[name] = out
     stages.done("pack")
     packed = {name: arr.numpy().tobytes() for name, arr in packed.items()}
-    undecided, disagree = (int(v) for v in counters.numpy())
+    undecided, disagree, gaps = (int(v) for v in counters.numpy())
     stages.done("download")
     counts = {name + "_voxels": _popcount(raw) for name, raw in packed.items()}
     counts["solid_voxels"] = counts["boundary_voxels"] + counts.pop("interior_voxels")
     counts["undecided_voxels"] = undecided
     counts["axis_disagreement_voxels"] = disagree
+    counts["shell_gap_voxels"] = gaps
     return Voxelization(spec, packed, counts, stages.times)
 
 

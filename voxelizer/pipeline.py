@@ -155,6 +155,7 @@ def voxelize(request: Request, *, cache_directory=None, output=None, device=None
                 header = fileformat.read_header(target)
                 summary = _summary(header, target, key, hit=True, times={"cache_lookup": time.perf_counter() - start})
                 _copy_out(target, output)
+                _warn_about_gaps(summary)
                 return Outcome(target, key, True, summary)
             except VoxFileError as exc:
                 warnings.warn(f"cached voxel file is damaged, rebuilding it: {exc}", stacklevel=2)
@@ -172,7 +173,18 @@ def voxelize(request: Request, *, cache_directory=None, output=None, device=None
                       planes=[{"raw_bytes": len(packed[n])} for n in fileformat.PLANES])
         summary = _summary(header, target, key, hit=False, times=times)
         summary["file_bytes"] = size
+        _warn_about_gaps(summary)
         return Outcome(target, key, False, summary)
+
+
+def _warn_about_gaps(summary: dict) -> None:
+    """A shell with gaps lets particles through: say so every time the file is used, never silently."""
+    gaps = summary.get("shell_gap_voxels", 0)
+    if gaps:
+        hint = "; --method conservative closes them" if summary.get("method") == "paper" else ""
+        warnings.warn(f"the boundary shell has gaps: {gaps:,} interior voxels touch free voxels, so particles can "
+                      f"pass between material and free space there (method {summary.get('method')}){hint}",
+                      stacklevel=3)
 
 
 def _copy_out(source: Path, output) -> None:

@@ -53,14 +53,13 @@ def time_ours(soup, spec, method, device, repeat):
 
 
 def trimesh_voxels(vertices, faces, pitch):
-    """trimesh's own voxelizer: mesh.voxelized(pitch).fill(). Returns (time [s], filled bool grid, centres)."""
+    """trimesh's own voxelizer: mesh.voxelized(pitch).fill(). Returns (time [s], trimesh VoxelGrid)."""
     import trimesh
 
     mesh = trimesh.Trimesh(vertices, faces, process=False)
     start = time.perf_counter()
     grid = mesh.voxelized(pitch).fill()
-    elapsed = time.perf_counter() - start
-    return elapsed, grid
+    return time.perf_counter() - start, grid
 
 
 def accuracy(solid, boundary, centres, vertices, faces, voxel_size, samples=1_000_000):

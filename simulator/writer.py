@@ -47,12 +47,11 @@ class TrajectoryWriter:
     @staticmethod
     def _series(group, shape, dtype):
         chunk = (1, *shape) if shape else (256,)
-        value = group.create_dataset("value", shape=(0, *shape), maxshape=(None, *shape), dtype=dtype, chunks=chunk,
-                                     compression="gzip" if shape else None, compression_opts=1 if shape else None,
-                                     shuffle=bool(shape))
-        time = group.create_dataset("time", shape=(0,), maxshape=(None,), dtype=np.float64, chunks=(256,))
-        step = group.create_dataset("step", shape=(0,), maxshape=(None,), dtype=np.int64, chunks=(256,))
-        return value, time, step
+        group.create_dataset("value", shape=(0, *shape), maxshape=(None, *shape), dtype=dtype, chunks=chunk,
+                             compression="gzip" if shape else None, compression_opts=1 if shape else None,
+                             shuffle=bool(shape))
+        group.create_dataset("time", shape=(0,), maxshape=(None,), dtype=np.float64, chunks=(256,))
+        group.create_dataset("step", shape=(0,), maxshape=(None,), dtype=np.int64, chunks=(256,))
 
     def append(self, time: float, step: int, position, velocity, density, diagnostics: dict):
         """Append one frame and flush it to disk."""

@@ -31,8 +31,7 @@ def tank_runs(tmp_path_factory):
     for formulation in ("consistent", "muller"):
         scene = out / f"tank_{formulation}.toml"
         text = (SCENES / "tank_at_rest.toml").read_text().replace("[physics]", f'[physics]\nformulation = "{formulation}"')
-        scene.write_text(text.replace('domain = {', 'domain = {').replace("end = 1.0", "end = 1.0"))
-        (out / "meshes").mkdir(exist_ok=True)
+        scene.write_text(text)
         summary = run_scene(scene, output=out / f"{formulation}.h5", device="cpu", cache_directory=out / "cache")
         runs[formulation] = (summary, out / f"{formulation}.h5")
     return runs

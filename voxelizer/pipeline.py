@@ -163,16 +163,13 @@ def voxelize(request: Request, *, cache_directory=None, output=None, device=None
         on_stage("writing")
         write_start = time.perf_counter()
         meta["scene_key"] = key
-        data = fileformat.encode_packed(spec, meta, packed)
-        fileformat.write_atomic(target, data)
-        size = len(data)
+        fileformat.write_atomic(target, fileformat.encode_packed(spec, meta, packed))
         times["compress_write"] = time.perf_counter() - write_start
         if use_cache:
             _copy_out(target, output)
         header = dict(meta, shape=list(spec.shape), origin=list(spec.origin), voxel_size=spec.voxel_size,
                       planes=[{"raw_bytes": len(packed[n])} for n in fileformat.PLANES])
         summary = _summary(header, target, key, hit=False, times=times)
-        summary["file_bytes"] = size
         _warn_about_gaps(summary)
         return Outcome(target, key, False, summary)
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import sys
 from pathlib import Path
 
@@ -73,3 +74,99 @@ def scene_command(scene_path, output, end_time, device, neighbors, collision, ca
                f"particles inside solids {summary['inside_solid']}")
     click.echo(f"  trajectories: {summary['output']} (open {summary['xdmf']} in ParaView, or h5py: "
                "/particles/fluid/position/value)")
+
+
+@main.command("batch", epilog=exit_codes_epilog())
+@click.argument("sweep_path", metavar="SWEEP", type=click.Path(path_type=Path))
+@click.option("-o", "--output", type=click.Path(path_type=Path, file_okay=False),
+              help="Folder of the cases and the summary. Default: [sweep] output, else runs/<sweep name>.")
+@click.option("--scheduler", metavar="ADDRESS",
+              help="Run on an existing Dask cluster: its scheduler address (tcp://host:8786) or scheduler file. "
+                   "Default: a local pool on this machine.")
+@click.option("--workers", type=click.IntRange(min=1),
+              help="Local pool size. Default: one worker per visible CUDA card, else one per CPU core.")
+@click.option("--device", default=None,
+              help="cpu, cuda (one worker per card, each pinned to its card) or cuda:N. Default: CUDA where present.")
+@click.option("--cache-dir", type=click.Path(path_type=Path, file_okay=False), envvar="VOXSPH_CACHE",
+              help="Voxel file cache, shared by all workers [env VOXSPH_CACHE].")
+@click.option("--case", "only", multiple=True, metavar="N|ID",
+              help="Run only this case (its index from --list, from 0, or its id) here, without Dask: one task "
+                   "of a Slurm job array. Repeatable.")
+@click.option("--retry-failed", is_flag=True, help="Run failed cases again (finished cases are skipped otherwise).")
+@click.option("--list", "list_only", is_flag=True, help="Print the cases and their status; run nothing.")
+@click.option("--json", "as_json", is_flag=True, help="Print the summary (or the --list) as JSON on stdout.")
+def batch_command(sweep_path, output, scheduler, workers, device, cache_dir, only, retry_failed, list_only, as_json):
+    """Run every case of SWEEP (.toml): a base scene and the parameters to vary (docs/sweep-format.md). Finished
+    cases are skipped, interrupted ones run again; summary.csv and summary.json land in the output folder."""
+    quiet_warp()
+    from tqdm import tqdm
+
+    from simulator import batch
+    from simulator.sweep import load_sweep
+
+    with user_errors():
+        sweep = load_sweep(sweep_path)
+        output = output or sweep.default_output()
+        indices = [_case_index(sweep, name) for name in only] if only else None
+        if list_only:
+            _list_cases(sweep, output, as_json)
+            return
+        records = batch.statuses(sweep, output)
+        bar = tqdm(total=len(sweep.cases), initial=sum(batch.finished(r, retry_failed) for r in records),
+                   file=sys.stderr, disable=not sys.stderr.isatty(), unit="case", desc=sweep.name)
+
+        def on_record(record, count, total):
+            took = f" in {record['wall_s']:.1f} s" if record.get("wall_s") is not None else ""
+            speed = (record.get("summary") or {}).get("steps_per_s")
+            line = (f"[{count}/{total}] {record['case']}: {record['status']}{' (earlier run)' if record['reused'] else ''}"
+                    f"{took}{f', {speed:.0f} steps/s' if speed else ''}"
+                    f"{': ' + record['error'] if record.get('error') else ''}")
+            bar.write(line, file=sys.stderr)
+            bar.update(1)
+
+        try:
+            result = batch.run_sweep(sweep, output, scheduler=scheduler, workers=workers, device=device,
+                                     cache_directory=cache_dir, retry_failed=retry_failed, only=indices,
+                                     on_record=on_record)
+        finally:
+            bar.close()
+    if as_json:
+        print_json(json.loads(result.json_path.read_text()))
+    else:
+        c = result.counts
+        click.echo(f"sweep {sweep.name}: {c['cases']} cases: {c['done']} done, {c['failed']} failed, "
+                   f"{c['pending']} pending ({c['reused']} finished by an earlier run) in {result.wall_s:.1f} s")
+        click.echo(f"  summary: {result.csv_path} and {result.json_path}")
+        for row in result.rows:
+            if row["status"] == "failed":
+                click.echo(f"  failed: {row['case']} ({_describe(row, sweep)}): {row['error']}")
+    sys.exit(result.exit_code)
+
+
+def _case_index(sweep, name: str) -> int:
+    for case in sweep.cases:
+        if name == case.case_id or (name.isdigit() and int(name) == case.index):
+            return case.index
+    raise click.UsageError(f"--case {name}: the sweep has cases 0-{len(sweep.cases) - 1} (see --list)")
+
+
+def _describe(row: dict, sweep) -> str:
+    return ", ".join(f"{p} = {json.dumps(row[p])}" for p in sweep.parameters) or "no parameters"
+
+
+def _list_cases(sweep, output, as_json) -> None:
+    from simulator import batch
+
+    rows = []
+    for case, record in zip(sweep.cases, batch.statuses(sweep, output)):
+        folder = Path(output) / case.case_id
+        status = record["status"] if record else ("interrupted" if folder.exists() else "pending")
+        rows.append({"index": case.index, "case": case.case_id, "scene": case.scene_label, "status": status,
+                     "values": case.values, "run": case.run, "folder": str(folder)})
+    if as_json:
+        print_json({"sweep": str(sweep.path), "output": str(output), "parameters": list(sweep.parameters),
+                    "cases": rows})
+        return
+    for r in rows:
+        values = ", ".join(f"{k} = {json.dumps(v)}" for k, v in r["values"].items())
+        click.echo(f"{r['index']:>4}  {r['case']}  {r['status']:<11}  {r['scene']}  {values}")

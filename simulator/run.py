@@ -15,7 +15,7 @@ import warp as wp
 import voxelizer
 from voxelizer import fileformat, pipeline
 from voxelizer.errors import SceneError, SimulationError
-from voxelizer.scene import load_scene
+from voxelizer.scene import Scene, load_scene
 
 from . import params as sim_params
 from .particles import seed
@@ -48,8 +48,9 @@ class Setup:
 
 def prepare(scene_path, *, device=None, neighbors="sorted", collision="swept", cache_directory=None,
             on_stage: Callable[[str], None] = lambda s: None) -> Setup:
-    """Scene → voxel file (cached) → particles → solver. Raises the input errors run_scene lists."""
-    scene = load_scene(scene_path)
+    """Scene (a file, or a Scene already loaded: a sweep's case) → voxel file (cached) → particles → solver.
+    Raises the input errors run_scene lists."""
+    scene = scene_path if isinstance(scene_path, Scene) else load_scene(scene_path)
     on_stage("voxel file")
     outcome = pipeline.voxelize(pipeline.request_for_scene(scene), cache_directory=cache_directory, device=device)
     grid = voxelizer.load(outcome.path)

@@ -6,7 +6,9 @@ the key and what is allowed. The voxelizer reads [scene] and [[object]]; the sim
 
 from __future__ import annotations
 
+import copy
 import dataclasses
+import json
 import math
 import tomllib
 from pathlib import Path
@@ -133,8 +135,13 @@ def transform_matrix(scale, rotate_deg, translate) -> np.ndarray:
     return t @ r @ s
 
 
-def load_scene(path) -> Scene:
-    """Read and validate a scene file. Raises InputFileError or SceneError."""
+def load_scene(path, overrides: dict | None = None) -> Scene:
+    """Read and validate a scene file. Raises InputFileError or SceneError.
+
+    overrides: {dotted key: value} set before validation (`override_keys()` lists the keys; a sweep's cases),
+    so an override passes exactly the checks a value written in the file passes. Mesh paths stay relative to
+    the file; the scene's `text` is then the whole resolved scene as TOML.
+    """
     path = Path(path)
     try:
         text = path.read_text()
@@ -146,6 +153,74 @@ def load_scene(path) -> Scene:
         raw = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise SceneError(f"{path}: not valid TOML: {exc}") from None
+    if not overrides:
+        return scene_from_dict(raw, path, text)
+    scene = scene_from_dict(apply_overrides(raw, overrides, str(path)), path)
+    header = ", ".join(f"{key} = {json.dumps(value)}" for key, value in overrides.items())
+    return dataclasses.replace(scene, text=f"# {path.name} with {header}\n{scene.text}")
+
+
+def override_keys() -> list:
+    """Every dotted key an override may set: "section.key", or "object.N.key" / "fluid.N.key" (N from 1)."""
+    return [f"{section}.N.{key}" if section in _ARRAYS else f"{section}.{key}"
+            for section, schema in SCHEMA.items() for key in schema]
+
+
+def apply_overrides(raw: dict, overrides: dict, where: str) -> dict:
+    """A copy of the parsed TOML `raw` with the dotted keys set. Values are checked later, by scene_from_dict.
+
+    Raises SceneError for a key that names no scene key (the message lists the allowed ones) or a block the
+    scene does not have.
+    """
+    raw = copy.deepcopy(raw)
+    for dotted, value in overrides.items():
+        parts = dotted.split(".")
+        section = parts[0]
+        if section in _ARRAYS and len(parts) == 3 and parts[1].isdigit() and parts[2] in SCHEMA[section]:
+            entries = raw.get(section)
+            count = len(entries) if isinstance(entries, list) else 0
+            if not 1 <= int(parts[1]) <= count:
+                raise SceneError(f"{where}: '{dotted}' names [[{section}]] {parts[1]}, but the scene has "
+                                 f"{count} (numbered from 1)")
+            if isinstance(entries[int(parts[1]) - 1], dict):  # else validation names the broken table
+                entries[int(parts[1]) - 1][parts[2]] = value
+        elif section in SCHEMA and section not in _ARRAYS and len(parts) == 2 and parts[1] in SCHEMA[section]:
+            table = raw.setdefault(section, {})
+            if isinstance(table, dict):
+                table[parts[1]] = value
+        else:
+            raise SceneError(f"{where}: unknown key '{dotted}'; allowed: {', '.join(override_keys())}")
+    return raw
+
+
+def to_toml(raw: dict) -> str:
+    """TOML text of a parsed scene (tables, arrays of tables, inline tables) that tomllib reads back equal."""
+    lines = []
+    for name, section in raw.items():
+        for table in section if name in _ARRAYS else [section]:
+            lines += [f"[[{name}]]" if name in _ARRAYS else f"[{name}]"]
+            lines += [f"{key} = {_toml_value(value)}" for key, value in table.items()] + [""]
+    return "\n".join(lines)
+
+
+def _toml_value(value) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, (int, float)):
+        return repr(value)  # repr of a float round-trips exactly; inf and nan are TOML too
+    if isinstance(value, str):
+        return json.dumps(value, ensure_ascii=False)  # JSON's escapes are a subset of TOML's basic strings
+    if isinstance(value, list):
+        return "[" + ", ".join(_toml_value(v) for v in value) + "]"
+    if isinstance(value, dict):
+        return "{ " + ", ".join(f"{k} = {_toml_value(v)}" for k, v in value.items()) + " }"
+    raise TypeError(f"no TOML form for {value!r}")
+
+
+def scene_from_dict(raw: dict, path, text: str | None = None) -> Scene:
+    """Validate parsed scene TOML. path: the scene file (mesh paths are relative to its folder; its stem is the
+    default name). text: the scene's TOML text, or None to write it from `raw`. Raises SceneError."""
+    path = Path(path)
     where = str(path)
     unknown = sorted(set(raw) - set(SCHEMA))
     if unknown:
@@ -174,7 +249,8 @@ def load_scene(path) -> Scene:
         blocks.append(FluidBlock(tuple(block["min"]), tuple(block["max"]), tuple(block["velocity"])))
     domain = scene["domain"]
     return Scene(
-        path=path, text=text, name=scene["name"] or path.stem, particle_spacing=float(scene["particle_spacing"]),
+        path=path, text=text if text is not None else to_toml(raw), name=scene["name"] or path.stem,
+        particle_spacing=float(scene["particle_spacing"]),
         voxel_size=scene["voxel_size"], domain=(tuple(domain["min"]), tuple(domain["max"])) if domain else None,
         objects=tuple(objects), fluid=tuple(blocks),
         physics=_section(raw.get("physics", {}), "physics", where), time=_section(raw.get("time", {}), "time", where),

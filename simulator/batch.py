@@ -1,0 +1,206 @@
+"""Run a sweep's cases through dask.distributed, skip what is finished, and keep the summary up to date.
+
+Each case runs in its own folder <output>/<case id>/ (trajectory run.h5 + run.xmf). Its case.json, written
+atomically when the case ends, done or failed, is the finished marker: a folder without one belongs to an
+interrupted case, which is emptied and run again from the start. A lock per case (<output>/.locks/) makes two
+processes that reach the same case (a re-run while an old cluster still works on it, overlapping job-array tasks)
+run it once. Voxel files come from the shared cache, whose per-key lock voxelizes a static scene once however
+many workers ask for it at the same moment.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import json
+import os
+import shutil
+import socket
+import sys
+import time
+import traceback
+import warnings
+from collections.abc import Callable
+from pathlib import Path
+
+from voxelizer import __version__, cache
+from voxelizer.errors import VoxsphError
+from voxelizer.fileformat import write_atomic
+
+from . import pool, summary
+from .sweep import Sweep
+
+MARKER = "case.json"
+TRAJECTORY = "run.h5"
+LOCKS = ".locks"
+
+
+@dataclasses.dataclass(frozen=True)
+class SweepResult:
+    """What a sweep invocation leaves: one row per case (summary.row), the counts, the summary files.
+    exit_code: 0, or the exit code of the first failed case in sweep order."""
+
+    rows: list
+    counts: dict
+    csv_path: Path
+    json_path: Path
+    exit_code: int
+    wall_s: float
+
+
+def read_marker(folder: Path) -> dict | None:
+    """A finished case's record, or None (not started, interrupted, or a marker from another tool)."""
+    try:
+        record = json.loads((Path(folder) / MARKER).read_text())
+    except (OSError, ValueError):
+        return None
+    return record if isinstance(record, dict) and record.get("status") in ("done", "failed") else None
+
+
+def finished(record: dict | None, retry_failed: bool) -> bool:
+    return record is not None and (record["status"] == "done" or not retry_failed)
+
+
+def run_case(case, output: Path, *, device=None, cache_directory=None, retry_failed=False) -> dict:
+    """Run one case in this process (a Dask task, or `simulate batch --case`) unless it is finished.
+
+    Returns its record, the content of case.json plus "reused" (True when an earlier run had finished it).
+    A failing case (SimulationError, SceneError, any exception) is a record with status "failed", never a raise;
+    only an interruption (KeyboardInterrupt, a killed process) leaves the case unfinished.
+    """
+    output = Path(output)
+    folder = output / case.case_id
+    with cache.build_lock(output / LOCKS, case.case_id):
+        record = read_marker(folder)
+        if finished(record, retry_failed):
+            return dict(record, reused=True)
+        shutil.rmtree(folder, ignore_errors=True)  # an interrupted (or retried) case starts from nothing
+        folder.mkdir(parents=True)
+        record = _execute(case, folder, device, cache_directory)
+        write_atomic(folder / MARKER, (json.dumps(record, indent=2) + "\n").encode())
+    return dict(record, reused=False)
+
+
+def _execute(case, folder: Path, device, cache_directory) -> dict:
+    import warp as wp
+
+    from .run import run_scene
+
+    # a local pool's workers share the user's stdout: Warp's banner there would spoil `--json`
+    wp.config.quiet = True
+    if hasattr(wp, "LOG_WARNING"):
+        wp.config.log_level = wp.LOG_WARNING
+    record = dict(_base_record(case), started_at=time.time())
+    started = time.perf_counter()
+    with warnings.catch_warnings(record=True) as caught, contextlib.redirect_stdout(sys.stderr):
+        warnings.simplefilter("always")
+        try:
+            record["summary"] = run_scene(case.scene(), output=folder / TRAJECTORY, device=device,
+                                          cache_directory=cache_directory, **case.run)
+            record["status"] = "done"
+        except VoxsphError as exc:
+            record.update(status="failed", error=str(exc), error_type=type(exc).__name__, exit_code=exc.exit_code)
+        except Exception as exc:  # noqa: BLE001  a bug or a device error: recorded, and the sweep goes on
+            record.update(status="failed", error=f"{type(exc).__name__}: {exc}", error_type=type(exc).__name__,
+                          exit_code=1, traceback=traceback.format_exc())
+    record["wall_s"] = time.perf_counter() - started
+    record["warnings"] = [str(w.message) for w in caught if not issubclass(w.category, DeprecationWarning)]
+    record["finished_at"] = time.time()
+    return record
+
+
+def _base_record(case) -> dict:
+    try:
+        from distributed import get_worker
+
+        worker = get_worker().name
+    except (ImportError, ValueError):
+        worker = None
+    return {
+        "case": case.case_id, "index": case.index, "scene": case.scene_label, "base": str(case.base),
+        "values": case.values, "overrides": case.overrides, "run": case.run, "status": None, "error": None,
+        "exit_code": 0, "worker": worker, "host": socket.gethostname(), "pid": os.getpid(),
+        "cuda_visible_devices": os.environ.get("CUDA_VISIBLE_DEVICES"), "tool_version": __version__,
+    }
+
+
+def lost_record(case, exc: BaseException) -> dict:
+    """The record of a case whose task never returned: its worker died (killed, out of memory) or was lost."""
+    return dict(_base_record(case), worker=None, status="failed", exit_code=1, wall_s=None,
+                error=f"the case's worker was lost ({type(exc).__name__}: {exc}); --retry-failed runs it again",
+                error_type=type(exc).__name__)
+
+
+def statuses(sweep: Sweep, output: Path) -> list:
+    """Every case's record on disk, or None for a case that has not finished."""
+    return [read_marker(Path(output) / case.case_id) for case in sweep.cases]
+
+
+def run_sweep(sweep: Sweep, output, *, scheduler=None, workers=None, device=None, cache_directory=None,
+              retry_failed=False, only=None, on_record: Callable[[dict, int, int], None] = lambda r, n, t: None
+              ) -> SweepResult:
+    """Run every case of `sweep` not finished in `output`; write the summary after each one that ends.
+
+    scheduler: a Dask scheduler address or scheduler file; None starts a local pool (pool.plan_workers with
+    `device` and `workers`). only: a list of case indices to run in this process, without Dask (a job-array
+    task). on_record(record, finished count, total) is called on the client as each case ends.
+    Raises PoolError when the pool cannot start; a failed case is in the result, not raised.
+    """
+    started = time.perf_counter()
+    output = Path(output).resolve()
+    output.mkdir(parents=True, exist_ok=True)
+    cache_directory = Path(cache_directory).resolve() if cache_directory else None
+    records = {case.case_id: dict(r, reused=True) for case, r in zip(sweep.cases, statuses(sweep, output))
+               if finished(r, retry_failed)}
+    selected = sweep.cases if only is None else [sweep.cases[i] for i in only]
+    pending = [case for case in selected if case.case_id not in records]
+    total = len(sweep.cases)
+
+    def ended(case, record):
+        records[case.case_id] = record
+        # cases other processes finished meanwhile (job-array tasks sharing this output) join the summary too
+        for other, found in zip(sweep.cases, statuses(sweep, output)):
+            if other.case_id not in records and finished(found, retry_failed):
+                records[other.case_id] = dict(found, reused=True)
+        summary.write(sweep, output, _rows(sweep, output, records))
+        on_record(record, len(records), total)
+
+    summary.write(sweep, output, _rows(sweep, output, records))
+    options = {"cache_directory": cache_directory, "retry_failed": retry_failed}
+    if only is not None:
+        for case in pending:
+            ended(case, run_case(case, output, device=device, **options))
+    elif pending:
+        slots = None if scheduler else pool.plan_workers(device, workers)
+        task_device = device if scheduler else slots[0].device
+        with pool.open_client(scheduler, slots) as client:
+            _dispatch(client, pending, output, task_device, options, ended)
+    rows = _rows(sweep, output, records)
+    csv_path, json_path = summary.write(sweep, output, rows)
+    failed = [records[r["case"]] for r in rows if r["status"] == "failed"]
+    exit_code = (failed[0].get("exit_code") or 1) if failed else 0
+    return SweepResult(rows, summary.counts(rows), csv_path, json_path, exit_code, time.perf_counter() - started)
+
+
+def _dispatch(client, pending, output, device, options, ended) -> None:
+    from distributed import as_completed
+
+    # one task per case; Dask runs them in submission order as workers free up, and re-runs a task whose worker
+    # died on another worker (distributed.scheduler.allowed-failures) before giving up on it
+    futures = {client.submit(run_case, case, output, device=device, key=f"voxsph-case-{case.case_id}", pure=False,
+                             **options): case for case in pending}
+    for future in as_completed(futures):
+        case = futures[future]
+        try:
+            record = future.result()
+        except Exception as exc:  # noqa: BLE001  KilledWorker and other losses: the task itself never raises
+            record = lost_record(case, exc)
+            with cache.build_lock(output / LOCKS, case.case_id):
+                (output / case.case_id).mkdir(parents=True, exist_ok=True)
+                write_atomic(output / case.case_id / MARKER, (json.dumps(record, indent=2) + "\n").encode())
+            record = dict(record, reused=False)
+        ended(case, record)
+
+
+def _rows(sweep, output, records) -> list:
+    return [summary.row(case, records.get(case.case_id), output / case.case_id) for case in sweep.cases]

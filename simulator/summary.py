@@ -1,0 +1,67 @@
+"""The sweep summary: one row per case (parameters, status, timing, accuracy), as CSV and JSON.
+
+Both files are rewritten atomically after every case that ends, so an interrupted sweep still has a summary
+(its unfinished cases read "pending"). Rows derive from the cases' records (their case.json), nothing else.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+from pathlib import Path
+
+from voxelizer.fileformat import write_atomic
+
+CSV_NAME = "summary.csv"
+JSON_NAME = "summary.json"
+STATUSES = ("done", "failed", "pending")
+#: after the case's own columns and its parameters; docs/sweep-format.md says what each holds
+COLUMNS = ("status", "reused", "wall_s", "steps", "steps_per_s", "particle_steps_per_s", "particles", "frames",
+           "max_density_error", "inside_solid", "wall_contacts", "removed_inside_solid", "removed_outside_domain",
+           "vox_from_cache", "device", "worker", "output", "error")
+
+
+def row(case, record: dict | None, folder: Path) -> dict:
+    """The summary row of `case`; record: its case.json (plus "reused"), or None while it has not ended."""
+    out = {"index": case.index, "case": case.case_id, "scene": case.scene_label, **case.values}
+    record = record or {}
+    run = record.get("summary") or {}
+    removed = run.get("removed_particles") or {}
+    out.update({
+        "status": record.get("status", "pending"), "reused": record.get("reused", False),
+        "wall_s": record.get("wall_s"), "steps": run.get("steps"), "steps_per_s": run.get("steps_per_s"),
+        "particle_steps_per_s": run.get("particle_steps_per_s"), "particles": run.get("particles"),
+        "frames": run.get("frames_written"), "max_density_error": run.get("max_density_error"),
+        "inside_solid": run.get("inside_solid"), "wall_contacts": run.get("wall_contacts"),
+        "removed_inside_solid": removed.get("inside_solid"), "removed_outside_domain": removed.get("outside_domain"),
+        "vox_from_cache": run.get("vox_from_cache"), "device": run.get("device"), "worker": record.get("worker"),
+        "output": run.get("output") or (str(folder) if record else None), "error": record.get("error"),
+    })
+    return out
+
+
+def counts(rows: list) -> dict:
+    tally = {status: sum(r["status"] == status for r in rows) for status in STATUSES}
+    return dict(cases=len(rows), reused=sum(bool(r["reused"]) for r in rows), **tally)
+
+
+def write(sweep, output: Path, rows: list) -> tuple:
+    """Write summary.csv and summary.json into `output`. Returns their paths."""
+    output = Path(output)
+    columns = ["index", "case", "scene", *[p for p in sweep.parameters if p != "scene"], *COLUMNS]
+    text = io.StringIO()
+    writer = csv.DictWriter(text, fieldnames=columns, extrasaction="ignore", lineterminator="\n")
+    writer.writeheader()
+    for r in rows:
+        # vectors (gravity, a fluid block's corner) as JSON, so the cell reads back with json.loads
+        writer.writerow({k: json.dumps(v) if isinstance(v, (list, dict)) else ("" if v is None else v)
+                         for k, v in r.items()})
+    document = {
+        "sweep": str(sweep.path), "name": sweep.name, "output": str(output), "parameters": list(sweep.parameters),
+        "fixed": sweep.fixed, "counts": counts(rows), "cases": rows, "sweep_text": sweep.text,
+    }
+    csv_path, json_path = output / CSV_NAME, output / JSON_NAME
+    write_atomic(csv_path, text.getvalue().encode())
+    write_atomic(json_path, (json.dumps(document, indent=2) + "\n").encode())
+    return csv_path, json_path

@@ -1,0 +1,263 @@
+"""Sweep files (TOML): one or more base scenes and the parameters to vary; each combination is one case.
+
+docs/sweep-format.md describes the format. Every case is resolved to a full scene (the same validation as a
+scene file) and named by a content hash of what determines its result, so the same case always lands in the same
+output folder and a re-run of the sweep finds what is already finished. Errors name the sweep file and the key.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import itertools
+import json
+import math
+import re
+import tomllib
+import warnings
+from pathlib import Path
+
+import numpy as np
+
+from voxelizer.errors import InputFileError, SceneError
+from voxelizer.scene import Scene, load_scene, override_keys
+
+#: bump when the hashed content changes meaning: every case of every sweep then runs again
+HASH_VERSION = 1
+#: run options a sweep may vary beside the scene keys, with their choices (the `simulate scene` options)
+RUN_OPTIONS = {"run.neighbors": ("sorted", "linked"), "run.collision": ("swept", "point", "none")}
+SWEEP_KEYS = ("name", "base", "output")
+SECTIONS = ("sweep", "set", "parameters")
+RANGE_KEYS = ("start", "stop", "num", "step")
+#: a range typo (step = 1e-9) should be an error, not a sweep of a billion cases
+MAX_CASES = 100_000
+
+
+class SweepError(SceneError):
+    """A sweep file has an unknown key, an empty list, a bad range, or a case that is not a valid scene."""
+
+
+@dataclasses.dataclass(frozen=True)
+class Case:
+    """One run of a sweep.
+
+    index: position in the sweep, from 0 (`simulate batch --case`, a Slurm array's task id).
+    case_id: "<scene name>-<12 hex digits of the hash>", the name of the case's output folder.
+    base: the base scene file (absolute path). scene_label: the base as the sweep file writes it.
+    values: {parameter: value} of the varied parameters, in the sweep's order (the summary's columns).
+    overrides: every scene key the case sets ([set] and [parameters]), as load_scene takes them.
+    run: {"neighbors": ..., "collision": ...}, the simulate options of the case.
+    """
+
+    index: int
+    case_id: str
+    base: Path
+    scene_label: str
+    values: dict
+    overrides: dict
+    run: dict
+
+    def scene(self) -> Scene:
+        """The resolved scene. Raises SceneError or InputFileError if the files changed since the sweep was read."""
+        return load_scene(self.base, self.overrides)
+
+
+@dataclasses.dataclass(frozen=True)
+class Sweep:
+    """A validated sweep file and its cases.
+
+    output: the [sweep] output folder as written (relative to the current folder), or None for runs/<name>.
+    parameters: the varied parameters in file order ("scene" first when there are several bases).
+    fixed: the [set] overrides every case shares. merged: combinations dropped because an earlier one resolved
+    to the same run (e.g. a stiffness written equal to its default).
+    """
+
+    path: Path
+    text: str
+    name: str
+    output: Path | None
+    parameters: tuple
+    fixed: dict
+    cases: tuple
+    merged: int
+
+    def default_output(self) -> Path:
+        return self.output if self.output is not None else Path("runs") / self.name
+
+
+def allowed_keys() -> list:
+    return override_keys() + list(RUN_OPTIONS)
+
+
+def _known(name: str) -> bool:
+    return re.sub(r"^(object|fluid)\.\d+\.", r"\1.N.", name) in allowed_keys()
+
+
+def _flatten(table: dict, prefix: str = ""):
+    """(dotted name, value) pairs: `physics.viscosity = [...]` unquoted is a nested table in TOML, and the same as
+    `"physics.viscosity" = [...]`. A known key or a range table ends the descent."""
+    for key, value in table.items():
+        name = f"{prefix}{key}"
+        if isinstance(value, dict) and value and not _known(name) and not set(value) & set(RANGE_KEYS):
+            yield from _flatten(value, name + ".")
+        else:
+            yield name, value
+
+
+def _number(value) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+
+
+def expand_range(spec: dict, what: str) -> list:
+    """Values of {start, stop, num} (num evenly spaced, both ends included) or {start, stop, step} (start, start +
+    step, ... up to stop included). Rounded to 12 significant digits so 0.1 + 0.2 reads 0.3."""
+    unknown = sorted(set(spec) - set(RANGE_KEYS))
+    if unknown:
+        raise SweepError(f"{what}: unknown range key '{unknown[0]}'; a range is {{start, stop, num}} or "
+                         "{start, stop, step}")
+    if "start" not in spec or "stop" not in spec or ("num" in spec) == ("step" in spec):
+        raise SweepError(f"{what}: a range needs start, stop and exactly one of num or step, got {spec}")
+    start, stop = spec["start"], spec["stop"]
+    if not (_number(start) and _number(stop)):
+        raise SweepError(f"{what}: range start and stop must be numbers, got {start!r} and {stop!r}")
+    if "num" in spec:
+        num = spec["num"]
+        if not (isinstance(num, int) and not isinstance(num, bool) and 1 <= num <= MAX_CASES):
+            raise SweepError(f"{what}: range num = {num!r} must be an integer from 1 to {MAX_CASES}")
+        values = np.linspace(start, stop, num).tolist() if num > 1 else [start]
+        integral = False
+    else:
+        step = spec["step"]
+        if not _number(step) or step == 0 or (stop - start) / step < 0:
+            raise SweepError(f"{what}: range step = {step!r} must be a non-zero number leading from start "
+                             f"{start} to stop {stop}")
+        count = math.floor((stop - start) / step * (1 + 1e-12) + 1e-9) + 1
+        if count > MAX_CASES:
+            raise SweepError(f"{what}: range gives {count:,} values, more than {MAX_CASES:,}")
+        values = [start + i * step for i in range(count)]
+        integral = all(isinstance(v, int) for v in (start, stop, step))
+    return [int(v) if integral else float(f"{v:.12g}") for v in values]
+
+
+def _values(name: str, spec, what: str) -> list:
+    if isinstance(spec, dict):
+        return expand_range(spec, what)
+    if not isinstance(spec, list):
+        raise SweepError(f"{what} = {spec!r}: give a list of values (write [{spec!r}] for one, or put it in [set]) "
+                         "or a range {start, stop, num} / {start, stop, step}")
+    if not spec:
+        raise SweepError(f"{what}: the list of values is empty")
+    if name in RUN_OPTIONS:
+        for value in spec:
+            if value not in RUN_OPTIONS[name]:
+                raise SweepError(f"{what}: {value!r} is not one of {', '.join(RUN_OPTIONS[name])}")
+    return list(spec)
+
+
+def _read(path: Path) -> tuple:
+    try:
+        text = path.read_text()
+    except FileNotFoundError:
+        raise InputFileError(f"{path}: no such sweep file") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise InputFileError(f"{path}: cannot read: {exc}") from None
+    try:
+        return text, tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise SweepError(f"{path}: not valid TOML: {exc}") from None
+
+
+def load_sweep(path) -> Sweep:
+    """Read a sweep file, check it, and resolve every case. Raises InputFileError or SweepError (exit code 6)."""
+    path = Path(path)
+    text, raw = _read(path)
+    where = str(path)
+    unknown = sorted(set(raw) - set(SECTIONS))
+    if unknown:
+        raise SweepError(f"{where}: unknown section '{unknown[0]}'; allowed: {', '.join(SECTIONS)}")
+    head = raw.get("sweep")
+    if not isinstance(head, dict) or "base" not in head:
+        raise SweepError(f"{where}: needs a [sweep] table with base = \"SCENE.toml\" (or a list of scenes)")
+    unknown = sorted(set(head) - set(SWEEP_KEYS))
+    if unknown:
+        raise SweepError(f"{where}: unknown key '{unknown[0]}' in [sweep]; allowed: {', '.join(SWEEP_KEYS)}")
+    labels = head["base"] if isinstance(head["base"], list) else [head["base"]]
+    if not labels or not all(isinstance(b, str) and b for b in labels):
+        raise SweepError(f"{where}: [sweep] base = {head['base']!r} is not a scene path or a non-empty list of them")
+    for key in ("name", "output"):
+        if key in head and not (isinstance(head[key], str) and head[key]):
+            raise SweepError(f"{where}: [sweep] {key} = {head[key]!r} is not a non-empty string")
+    bases = [(label, (path.parent / label).resolve()) for label in labels]
+    for label, base in bases:
+        if not base.is_file():
+            raise InputFileError(f"{where}: [sweep] base '{label}' not found (looked for {base})")
+    fixed, varied = {}, {}
+    for section, target in (("set", fixed), ("parameters", varied)):
+        table = raw.get(section, {})
+        if not isinstance(table, dict):
+            raise SweepError(f"{where}: [{section}] must be a table")
+        for name, value in _flatten(table):
+            if not _known(name):
+                raise SweepError(f"{where}: [{section}] unknown key '{name}'; allowed: {', '.join(allowed_keys())}")
+            if name in fixed or name in varied:
+                raise SweepError(f"{where}: '{name}' is given in both [set] and [parameters]")
+            target[name] = value if section == "set" else _values(name, value, f"{where}: [parameters] {name}")
+    for name, value in fixed.items():
+        if name in RUN_OPTIONS and value not in RUN_OPTIONS[name]:
+            raise SweepError(f"{where}: [set] {name} = {value!r} is not one of {', '.join(RUN_OPTIONS[name])}")
+    count = len(bases) * math.prod(len(v) for v in varied.values())
+    if count > MAX_CASES:
+        raise SweepError(f"{where}: {count:,} cases, more than {MAX_CASES:,}")
+    cases, seen, digests = [], set(), {}
+    for (label, base), combo in itertools.product(bases, itertools.product(*varied.values())):
+        values = dict(zip(varied, combo))
+        settings = {**fixed, **values}
+        overrides = {k: v for k, v in settings.items() if k not in RUN_OPTIONS}
+        run = {key.split(".")[1]: settings.get(key, choices[0]) for key, choices in RUN_OPTIONS.items()}
+        try:
+            scene = load_scene(base, overrides)
+        except SceneError as exc:
+            shown = ", ".join(f"{k} = {json.dumps(v)}" for k, v in values.items()) or "no parameters"
+            raise SweepError(f"{where}: the case {label} with {shown} is not a valid scene: {exc}") from None
+        digest = case_hash(scene, run, digests)
+        if digest in seen:
+            continue
+        seen.add(digest)
+        case_id = f"{re.sub(r'[^A-Za-z0-9_.-]+', '_', scene.name)}-{digest[:12]}"
+        cases.append(Case(len(cases), case_id, base, label, values, overrides, run))
+    merged = count - len(cases)
+    if merged:
+        warnings.warn(f"{where}: {merged} of {count} combinations resolve to a run another one already names; "
+                      "each is run once", stacklevel=2)
+    parameters = (("scene",) if len(bases) > 1 else ()) + tuple(varied)
+    return Sweep(path, text, head.get("name") or path.stem, Path(head["output"]) if "output" in head else None,
+                 parameters, fixed, tuple(cases), merged)
+
+
+def _canonical(value):
+    """JSON-ready and type-blind: 1 and 1.0 are the same viscosity, (1, 2) and [1, 2] the same vector."""
+    if isinstance(value, dict):
+        return {k: _canonical(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple, np.ndarray)):
+        return [_canonical(v) for v in value]
+    if isinstance(value, (int, float, np.floating)) and not isinstance(value, bool):
+        return float(value)
+    return value
+
+
+def case_hash(scene: Scene, run: dict, digests: dict | None = None) -> str:
+    """Content hash (hex) of what determines a case's result: the resolved scene (defaults filled in, mesh files
+    by their bytes, not their paths) and the run options. Names, descriptions and output paths are left out.
+    digests: a {path: sha256} memo shared across the cases of one sweep."""
+    digests = {} if digests is None else digests
+    for obj in scene.objects:
+        if obj.mesh not in digests:
+            digests[obj.mesh] = hashlib.sha256(obj.mesh.read_bytes()).hexdigest()
+    content = {
+        "version": HASH_VERSION, "run": run, "particle_spacing": scene.particle_spacing,
+        "voxel_size": scene.default_voxel_size(), "domain": scene.domain,
+        "objects": [[digests[o.mesh], np.round(np.asarray(o.transform, np.float64), 12), o.fluid] for o in scene.objects],
+        "fluid": [[b.lower, b.upper, b.velocity] for b in scene.fluid],
+        "physics": scene.physics, "time": scene.time,
+    }
+    return hashlib.sha256(json.dumps(_canonical(content), sort_keys=True).encode()).hexdigest()

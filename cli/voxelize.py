@@ -114,3 +114,35 @@ def info_command(path, as_json):
     click.echo(f"  boundary voxels {counts.get('boundary_voxels', 0):,}, solid voxels {counts.get('solid_voxels', 0):,}")
     click.echo(f"  planes {sum(p['raw_bytes'] for p in header['planes']):,} bytes packed, "
                f"file {header['file_bytes']:,} bytes")
+
+
+@main.command("show", epilog=exit_codes_epilog())
+@click.argument("path", metavar="FILE.vox", type=click.Path(path_type=Path))
+@click.option("-o", "--output", type=click.Path(path_type=Path, dir_okay=False),
+              help="PNG to write. Default: <FILE stem>.png here.")
+@click.option("--mesh", type=click.Path(path_type=Path),
+              help="Mesh or scene file whose cross-section is drawn over the slice (the .vox header names none).")
+@click.option("--axis", type=click.Choice(("x", "y", "z")), default="z", show_default=True,
+              help="Axis the slice is normal to (and the enclosed regions are projected along).")
+@click.option("--slice", "slice_at", metavar="INDEX|FRACTION",
+              help="Slice position: a voxel index (12) or a fraction of the extent (0.5). Default: the middle.")
+@click.option("--size", default="1500x900", show_default=True, metavar="WxH", help="Picture size in pixels.")
+@click.option("--json", "as_json", is_flag=True, help="Print the counts and where the picture is as JSON on stdout.")
+def show_command(path, output, mesh, axis, slice_at, size, as_json):
+    """Draw FILE.vox into one PNG: solid voxels projected along x, y and z, a slice (boundary, interior, free and
+    enclosed free voxels), the enclosed free regions (cavities only the refinement finds), and the counts."""
+    from voxelizer import picture, show
+
+    with user_errors():
+        summary = show.show(path, output or Path(f"{path.stem}.png"), mesh=mesh, axis=axis, slice_at=slice_at,
+                            size=picture.parse_size(size))
+    if as_json:
+        print_json(summary)
+        return
+    regions = summary["enclosed_region_voxels"]
+    click.echo(f"drew {summary['path']} into {summary['output']} ({summary['size'][0]}x{summary['size'][1]})")
+    click.echo(f"  voxels {summary['voxels']:,}: boundary {summary['boundary_voxels']:,}, solid "
+               f"{summary['solid_voxels']:,}, free {summary['free_voxels']:,}")
+    click.echo(f"  enclosed free regions {len(regions)}" + (f" ({', '.join(f'{n:,}' for n in regions[:10])}"
+                                                            f"{', ...' if len(regions) > 10 else ''} voxels)"
+                                                            if regions else ""))

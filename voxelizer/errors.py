@@ -10,6 +10,13 @@ class VoxsphError(Exception):
     exit_code = 1
 
 
+class OptionError(VoxsphError):
+    """An option's value does not fit the input or this install: a frame the run lacks, a picture size out of
+    range, an output type that cannot be written here."""
+
+    exit_code = 2
+
+
 class InputFileError(VoxsphError):
     """A file is missing, unreadable, or not in a format we read."""
 

@@ -170,3 +170,67 @@ def _list_cases(sweep, output, as_json) -> None:
     for r in rows:
         values = ", ".join(f"{k} = {json.dumps(v)}" for k, v in r["values"].items())
         click.echo(f"{r['index']:>4}  {r['case']}  {r['status']:<11}  {r['scene']}  {values}")
+
+
+@main.command("render", epilog=exit_codes_epilog())
+@click.argument("run_path", metavar="RUN.h5", type=click.Path(path_type=Path))
+@click.option("-o", "--output", type=click.Path(path_type=Path, dir_okay=False),
+              help="OUT.png (one frame), OUT.gif or OUT.mp4 (a movie; MP4 needs imageio-ffmpeg). "
+                   "Default: <RUN stem>.png here, .gif for several frames.")
+@click.option("--frame", type=int, help="One frame (from 0; -1 is the last). Default: the last, for a PNG.")
+@click.option("--frames", "frame_range", metavar="A:B[:STEP]",
+              help="Frames A to B (B excluded, as in Python) for a movie. Default: all, for a GIF or MP4.")
+@click.option("--color", "quantity", type=click.Choice(("speed", "density")), default="speed", show_default=True,
+              help="speed: |velocity|; density: (ρ − ρ0)/ρ0. One scale over all frames drawn.")
+@click.option("--view", type=click.Choice(("x", "y", "z", "iso")), default="z", show_default=True,
+              help="Look along x, y or z (orthographic), or from the front-right above (iso).")
+@click.option("--size", default="1000x700", show_default=True, metavar="WxH", help="Picture size in pixels.")
+@click.option("--fps", type=float, default=10.0, show_default=True, help="Movie frames per second.")
+@click.option("--cache-dir", type=click.Path(path_type=Path, file_okay=False), envvar="VOXSPH_CACHE",
+              help="Where to look for the run's voxel file when the path it names is gone [env VOXSPH_CACHE].")
+@click.option("--json", "as_json", is_flag=True, help="Print what was drawn as JSON on stdout.")
+def render_command(run_path, output, frame, frame_range, quantity, view, size, fps, cache_dir, as_json):
+    """Draw frames of RUN.h5: particles coloured by speed or density error, over the scene's boundary (from the
+    run's voxel file; without it, the domain box and a note). Offscreen: no display needed."""
+    from simulator.render import render
+    from voxelizer import picture
+
+    with user_errors():
+        summary = render(run_path, output, frame=frame, frames=frame_range, quantity=quantity, view=view,
+                         size=picture.parse_size(size), fps=fps, cache_directory=cache_dir)
+    if as_json:
+        print_json(summary)
+        return
+    frames = summary["frames"]
+    which = f"frame {frames[0]}" if len(frames) == 1 else f"{len(frames)} frames ({frames[0]}-{frames[-1]})"
+    click.echo(f"drew {which} of {summary['run']} ({summary['particles']:,} particles) into {summary['output']} "
+               f"({summary['size'][0]}x{summary['size'][1]}, {summary['seconds_per_frame']:.2f} s per frame)")
+    click.echo(f"  colour: {summary['color_label']} from {summary['color_range'][0]:.3g} to "
+               f"{summary['color_range'][1]:.3g}; {summary['note']}")
+
+
+@main.command("export", epilog=exit_codes_epilog())
+@click.argument("run_path", metavar="RUN.h5", type=click.Path(path_type=Path))
+@click.option("-o", "--output", required=True, metavar="DIR|PATTERN",
+              help="A folder (files <RUN stem>_<frame>.<format>), a pattern with {frame} such as "
+                   "out/dam_{frame:04d}.ply, or one file for one frame.")
+@click.option("--frame", type=int, help="One frame (from 0; -1 is the last).")
+@click.option("--frames", "frame_range", metavar="A:B[:STEP]", help="Frames A to B (B excluded). Default: all.")
+@click.option("--format", "fmt", type=click.Choice(("ply", "vtk")),
+              help="ply: binary point cloud (splashsurf, MeshLab); vtk: legacy VTK polydata (ParaView). "
+                   "Default: the pattern's suffix, else ply.")
+@click.option("--json", "as_json", is_flag=True, help="Print the files written as JSON on stdout.")
+def export_command(run_path, output, frame, frame_range, fmt, as_json):
+    """Write frames of RUN.h5 as point files, one per frame: position, velocity, density and speed per point.
+    The HDF5 file and its .xmf sidecar stay the main format; these are for tools that read PLY or VTK."""
+    from simulator.export import export
+
+    with user_errors():
+        summary = export(run_path, output, frame=frame, frames=frame_range, fmt=fmt)
+    if as_json:
+        print_json(summary)
+        return
+    files = summary["files"]
+    click.echo(f"wrote {len(files)} {summary['format'].upper()} file{'s' if len(files) > 1 else ''} of "
+               f"{summary['particles']:,} points ({summary['bytes']:,} bytes): {files[0]}"
+               + (f" ... {files[-1]}" if len(files) > 1 else ""))

@@ -46,8 +46,9 @@ def parse_axis(text: str) -> int:
 
 
 def figure(size: tuple[int, int]) -> Figure:
-    """An empty figure of exactly `size` (W, H) pixels on an Agg canvas."""
-    fig = Figure(figsize=(size[0] / DPI, size[1] / DPI), dpi=DPI)
+    """An empty figure of exactly `size` (W, H) pixels on an Agg canvas; constrained layout keeps labels, colour
+    bars and titles inside it at any size."""
+    fig = Figure(figsize=(size[0] / DPI, size[1] / DPI), dpi=DPI, layout="constrained")
     FigureCanvasAgg(fig)
     return fig
 

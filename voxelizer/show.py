@@ -12,7 +12,6 @@ from pathlib import Path
 import numpy as np
 from matplotlib.colors import ListedColormap
 from matplotlib.patches import Patch
-from mpl_toolkits.axes_grid1 import make_axes_locatable
 
 from . import fileformat, picture
 from .errors import OptionError
@@ -112,8 +111,7 @@ def draw(grid: VoxelGrid, labels: np.ndarray, summary: dict, *, axis: int, index
         ax = panels[0, a]
         image = ax.imshow(picture.to_plane(solid, a).sum(axis=0), origin="lower", extent=_extent(grid, a),
                           cmap="viridis", interpolation="nearest")
-        bar_axes = make_axes_locatable(ax).append_axes("right", size="5%", pad=0.05)  # as tall as the image
-        fig.colorbar(image, cax=bar_axes).ax.tick_params(labelsize=7)
+        fig.colorbar(image, ax=ax, shrink=0.8).ax.tick_params(labelsize=7)
         _label_axes(ax, a, f"solid voxels along {picture.AXIS_NAMES[a]}")
 
     ax = panels[1, 0]
@@ -137,8 +135,7 @@ def draw(grid: VoxelGrid, labels: np.ndarray, summary: dict, *, axis: int, index
     if regions.any():
         image = ax.imshow(np.ma.masked_equal(regions, 0), origin="lower", extent=_extent(grid, axis), cmap="Oranges",
                           vmin=0, interpolation="nearest")
-        bar_axes = make_axes_locatable(ax).append_axes("right", size="5%", pad=0.05)
-        fig.colorbar(image, cax=bar_axes).ax.tick_params(labelsize=7)
+        fig.colorbar(image, ax=ax, shrink=0.8).ax.tick_params(labelsize=7)
     found = summary["enclosed_regions"]
     _label_axes(ax, axis, f"enclosed free regions along {picture.AXIS_NAMES[axis]}: {found}"
                 if found else "enclosed free regions: none")
@@ -146,7 +143,6 @@ def draw(grid: VoxelGrid, labels: np.ndarray, summary: dict, *, axis: int, index
     ax = panels[1, 2]
     ax.axis("off")
     ax.text(0.0, 1.0, _describe(summary), va="top", ha="left", fontsize=8, family="monospace", transform=ax.transAxes)
-    fig.subplots_adjust(left=0.06, right=0.97, bottom=0.07, top=0.95, wspace=0.35, hspace=0.35)
     return picture.pixels(fig)
 
 

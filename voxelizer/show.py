@@ -115,8 +115,8 @@ def draw(grid: VoxelGrid, labels: np.ndarray, summary: dict, *, axis: int, index
         _label_axes(ax, a, f"solid voxels along {picture.AXIS_NAMES[a]}")
 
     ax = panels[1, 0]
-    category = np.where(grid.boundary, 2, np.where(grid.interior, 1, np.where(labels > 0, 3, 0)))
-    plane = picture.to_plane(category, axis)[index]
+    boundary, interior, enclosed = (picture.to_plane(a, axis)[index] for a in (grid.boundary, grid.interior, labels))
+    plane = np.where(boundary, 2, np.where(interior, 1, np.where(enclosed > 0, 3, 0)))  # one slice, not the volume
     ax.imshow(plane, origin="lower", extent=_extent(grid, axis), cmap=ListedColormap(SLICE_COLOURS), vmin=0, vmax=3,
               interpolation="nearest")
     handles = [Patch(color=c, label=n) for c, n in zip(SLICE_COLOURS[1:], ("interior", "boundary", "enclosed free"))]

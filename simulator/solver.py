@@ -14,6 +14,7 @@ from . import collision_kernels as ck
 from . import sph_kernels as sk
 from .neighbors import make_cell_grid, make_neighbors
 from .params import SimParams
+from .wall import WallSamples
 
 COLLISIONS = ("swept", "point", "none")
 
@@ -91,10 +92,7 @@ class Solver:
         self.constants = make_constants(params, voxel_size)
         self.field = make_voxel_field(solid_packed, grid_shape, grid_origin, voxel_size, dev)
         self.cells = make_cell_grid(domain[0], domain[1], params.h)
-        cells = self.cells.dims[0] * self.cells.dims[1] * self.cells.dims[2]
-        self.near_solid = wp.empty(cells, dtype=wp.uint8, device=dev)
-        wp.launch(sk.mark_cells_near_solid, dim=cells, device=dev, inputs=[self.cells, self.field, params.h],
-                  outputs=[self.near_solid])
+        self.wall = WallSamples(self.field, self.cells, self.constants, params.h, dev)
         self.neighbors = make_neighbors(neighbors, self.cells, self.n, dev)
         x = np.asarray(positions, np.float32)
         v = np.asarray(velocities, np.float32)
@@ -112,7 +110,8 @@ class Solver:
         self._update_density()
 
     def _neighbors_and_density(self):
-        """Neighbour lists and densities of the current state; returns the buffer index holding it."""
+        """Neighbour lists and densities (fluid and wall samples) of the current state; returns the buffer index
+        holding it."""
         a, b = self.cur, 1 - self.cur
         # ids[0] always holds the original index of each slot of the current state
         if self.neighbors.build(self.x[a], self.v[a], self.ids[0], self.x[b], self.v[b], self.ids[1]):
@@ -121,24 +120,23 @@ class Solver:
         lists = self.neighbors.arrays()
         density = sk.compute_density_linked if self.neighbors.name == "linked" else sk.compute_density_sorted
         wp.launch(density, dim=self.n, device=self.device,
-                  inputs=[self.x[a], *lists, self.cells, self.constants, self.field, self.near_solid],
-                  outputs=[self.rho])
+                  inputs=[self.x[a], *lists, self.cells, self.constants, *self.wall.ranges()], outputs=[self.rho])
+        self.wall.update(self.x[a], self.neighbors)
         return a
 
     def _update_density(self):
         """Densities of the initial state, so that frame 0's diagnostics are real."""
         self.cur = self._neighbors_and_density()
 
-    # one step: neighbours, density, forces, kick-drift, collision
+    # one step: neighbours, densities, forces, kick-drift, collision
     def _step(self, dt: float):
         dev, n, c, g = self.device, self.n, self.constants, self.cells
         a = self._neighbors_and_density()
         b = 1 - a
         lists = self.neighbors.arrays()
         accel = sk.compute_acceleration_linked if self.neighbors.name == "linked" else sk.compute_acceleration_sorted
-        boundary = [self.field, self.near_solid]
-        wp.launch(accel, dim=n, device=dev, inputs=[self.x[a], self.v[a], self.rho, *lists, g, c, *boundary],
-                  outputs=[self.acc])
+        wp.launch(accel, dim=n, device=dev, inputs=[self.x[a], self.v[a], self.rho, *lists, g, c,
+                                                    *self.wall.with_density()], outputs=[self.acc])
         wp.launch(sk.kick_drift, dim=n, device=dev, inputs=[self.x[a], self.v[a], self.acc, dt],
                   outputs=[self.x[b], self.v[b]])
         if self.collision == "swept":

@@ -8,14 +8,16 @@
   Why: with poly6 density and a spiky force (the paper's pairing) no energy is conserved, and a tank at rest
   gains kinetic energy from its own pressure until it splashes (tests/test_sph.py and benchmarks measure it).
 
+Walls (both formulations): the solid voxels within h of a free voxel are boundary samples at rest with their own
+density and pressure (wall_kernels.py, wall.py); a particle's density includes them, and they push it with the
+same pressure and artificial viscosity terms as a fluid neighbour at rest (`wall_acceleration`).
+
 Smoothing functions are named w_* / grad_w_* / lap_w_*; Warp kernels by verbs. Every kernel that visits
 neighbours exists in two forms that share the pair functions: `*_linked` walks the paper's per-cell linked lists,
 `*_sorted` walks cell ranges of particles sorted by cell.
 """
 
 import warp as wp
-
-from .collision_kernels import VoxelField, is_solid
 
 #: cells per support radius h: cells of h/2 and a 5 × 5 × 5 stencil test 2.2× fewer candidate pairs than cells
 #: of h and 3 × 3 × 3 (15.6 h³ of space searched instead of 27 h³, for a ball of 4.2 h³)
@@ -26,7 +28,8 @@ CELL_REACH = wp.constant(2)
 class Constants:
     """Per-run constants, SI units. h: support radius [m]; mass [kg]; rest_density ρ0 [kg/m³];
     stiffness k [m²/s²]; viscosity μ [Pa·s]; gravity [m/s²]; poly6, spiky, visc: the kernels' normalisations;
-    boundary_mass: mass a solid voxel stands for [kg] (a fluid particle's mass scaled to the voxel's volume);
+    boundary_mass: mass a wall sample (a solid voxel) stands for [kg] (a fluid particle's mass scaled to the
+    voxel's volume);
     av_alpha_c0: Monaghan's artificial viscosity α times the sound speed [m/s]; av_h: its length scale [m];
     muller: 1 for the paper's formulation, 0 for the consistent one; pressure_scale: the lattice correction of
     the pressure gradient (params.gradient_scale)."""
@@ -151,66 +154,69 @@ def pair_force(xi: wp.vec3, vi: wp.vec3, pi: float, rhoi: float, xj: wp.vec3, vj
 
 
 @wp.func
-def boundary_density(xi: wp.vec3, f: VoxelField, c: Constants) -> float:
-    """Σ_b m_b W(|x_i − x_b|) over solid voxels within h: the neighbours a particle at a wall lacks (the paper has
-    none; without them wall particles are underdense, carry no pressure, and the fluid sinks into the wall)."""
-    p = (xi - f.origin) * f.inv_size
-    reach = c.h * f.inv_size
+def wall_density(xi: wp.vec3, wall_x: wp.array(dtype=wp.vec3), wall_start: wp.array(dtype=wp.int32),
+                 wall_end: wp.array(dtype=wp.int32), g: CellGrid, c: Constants) -> float:
+    """Σ_b m_b W(|x_i − x_b|) over the wall samples within h: the neighbours a particle at a wall lacks (the paper
+    has none; without them wall particles are underdense, carry no pressure, and the fluid sinks into the wall).
+    The samples are sorted by the fluid's cells, so this walks their cell ranges like `compute_density_sorted`."""
+    ci = cell_of(xi, g)
     total = float(0.0)
-    for i in range(int(wp.floor(p[0] - reach)), int(wp.floor(p[0] + reach)) + 1):
-        for j in range(int(wp.floor(p[1] - reach)), int(wp.floor(p[1] + reach)) + 1):
-            for k in range(int(wp.floor(p[2] - reach)), int(wp.floor(p[2] + reach)) + 1):
-                if is_solid(f, i, j, k):
-                    xb = f.origin + wp.vec3(float(i) + 0.5, float(j) + 0.5, float(k) + 0.5) * f.size
-                    total += w_density(wp.length_sq(xi - xb), c)
+    for dx in range(-CELL_REACH, CELL_REACH + 1):
+        for dy in range(-CELL_REACH, CELL_REACH + 1):
+            cx = ci[0] + dx
+            cy = ci[1] + dy
+            if cx >= 0 and cx < g.dims[0] and cy >= 0 and cy < g.dims[1]:
+                first = cell_index(wp.vec3i(cx, cy, wp.max(ci[2] - CELL_REACH, 0)), g)
+                last = cell_index(wp.vec3i(cx, cy, wp.min(ci[2] + CELL_REACH, g.dims[2] - 1)), g)
+                for b in range(wall_start[first], wall_end[last]):
+                    total += w_density(wp.length_sq(xi - wall_x[b]), c)
     return c.boundary_mass * total
 
 
 @wp.func
-def boundary_pressure_acceleration(xi: wp.vec3, pi: float, rhoi: float, f: VoxelField, c: Constants) -> wp.vec3:
-    """Pressure push of the solid voxels within h: −m_b (p_i / ρ_i²) Σ_b ∇W(x_i − x_b), each voxel a boundary
-    sample at rest (Akinci et al. 2012, with voxels as the samples).
+def wall_acceleration(xi: wp.vec3, vi: wp.vec3, pi: float, rhoi: float, wall_x: wp.array(dtype=wp.vec3),
+                      wall_rho: wp.array(dtype=float), wall_start: wp.array(dtype=wp.int32),
+                      wall_end: wp.array(dtype=wp.int32), g: CellGrid, c: Constants) -> wp.vec3:
+    """Pressure push of the wall samples within h: −m_b (p_i/ρ_i² + p_b/ρ_b²) ∇W(x_i − x_b), each sample at rest
+    with its own density ρ_b (its solid neighbours and the fluid near it, wall_kernels.py) and pressure p_b; and
+    Monaghan's artificial viscosity against them as against a fluid neighbour at rest.
 
-    Why this form: it is the exact gradient of the particle's compression energy with respect to the boundary
-    part of its density (`boundary_density`), so the wall does no net work on a particle that comes and goes.
-    A mirror pressure (twice this) balances a fluid at rest but pumps energy into it; this one lets wall
-    particles settle a little closer to the wall instead."""
-    p = (xi - f.origin) * f.inv_size
-    reach = c.h * f.inv_size
-    total = wp.vec3(0.0)
-    for i in range(int(wp.floor(p[0] - reach)), int(wp.floor(p[0] + reach)) + 1):
-        for j in range(int(wp.floor(p[1] - reach)), int(wp.floor(p[1] + reach)) + 1):
-            for k in range(int(wp.floor(p[2] - reach)), int(wp.floor(p[2] + reach)) + 1):
-                if is_solid(f, i, j, k):
-                    xb = f.origin + wp.vec3(float(i) + 0.5, float(j) + 0.5, float(k) + 0.5) * f.size
-                    d = xi - xb
-                    total += grad_w_spiky(d, wp.length(d), c)
-    return total * (-c.boundary_mass * c.pressure_scale * pi / (rhoi * rhoi))
-
-
-@wp.kernel
-def mark_cells_near_solid(g: CellGrid, f: VoxelField, h: float, near: wp.array(dtype=wp.uint8)):
-    """Cells within h of a solid voxel: only their particles evaluate the boundary terms (static, once per run)."""
-    cell = wp.tid()
-    cx = cell / (g.dims[1] * g.dims[2])
-    cy = (cell / g.dims[2]) % g.dims[1]
-    cz = cell % g.dims[2]
-    size = 1.0 / g.inv_size
-    lo = (g.origin + wp.vec3(float(cx), float(cy), float(cz)) * size - f.origin) * f.inv_size
-    reach = (h + size) * f.inv_size
-    near[cell] = wp.uint8(0)
-    for i in range(int(wp.floor(lo[0] - h * f.inv_size)), int(wp.floor(lo[0] + reach)) + 1):
-        for j in range(int(wp.floor(lo[1] - h * f.inv_size)), int(wp.floor(lo[1] + reach)) + 1):
-            for k in range(int(wp.floor(lo[2] - h * f.inv_size)), int(wp.floor(lo[2] + reach)) + 1):
-                if is_solid(f, i, j, k):
-                    near[cell] = wp.uint8(1)
-                    return
+    Why this form: it is −∂/∂x_i of the total compression energy Σ m e(ρ) of fluid *and* samples (the p_i term
+    from the sample in ρ_i, the p_b term from the particle in ρ_b), so the wall does no net work and the consistent
+    scheme still conserves energy; and p_b follows the fluid next to it, so the push is close to a mirror's
+    2 p/ρ² ∇W.
+    With the p_i term alone (samples without a pressure) the push is half that, and wall particles compress
+    until it balances: ~20% overpressure within 2h of a wall and a sinking free surface (benchmarks/validate.py).
+    The artificial viscosity only takes energy out; it is the wall's friction (without it nothing slows a flow
+    along a wall that the pressure keeps off the wall, and the dam break's surge front runs further ahead)."""
+    ci = cell_of(xi, g)
+    pressure = wp.vec3(0.0)
+    viscous = wp.vec3(0.0)
+    for dx in range(-CELL_REACH, CELL_REACH + 1):
+        for dy in range(-CELL_REACH, CELL_REACH + 1):
+            cx = ci[0] + dx
+            cy = ci[1] + dy
+            if cx >= 0 and cx < g.dims[0] and cy >= 0 and cy < g.dims[1]:
+                first = cell_index(wp.vec3i(cx, cy, wp.max(ci[2] - CELL_REACH, 0)), g)
+                last = cell_index(wp.vec3i(cx, cy, wp.min(ci[2] + CELL_REACH, g.dims[2] - 1)), g)
+                for b in range(wall_start[first], wall_end[last]):
+                    d = xi - wall_x[b]
+                    rhob = wall_rho[b]
+                    r = wp.length(d)
+                    grad = grad_w_spiky(d, r, c)
+                    pressure += grad * pressure_term(pi, rhoi, pressure_of(rhob, c), rhob, c)
+                    approach = wp.dot(vi, d)
+                    if approach < 0.0:
+                        mu = c.av_h * approach / (r * r + 0.01 * c.av_h * c.av_h)
+                        viscous += grad * (c.av_alpha_c0 * mu / (0.5 * (rhoi + rhob)))
+    return pressure * (c.boundary_mass * c.pressure_scale / rhoi) + viscous * c.boundary_mass
 
 
 @wp.kernel
 def compute_density_linked(x: wp.array(dtype=wp.vec3), head: wp.array(dtype=wp.int32),
-                           next_in_cell: wp.array(dtype=wp.int32), g: CellGrid, c: Constants, f: VoxelField,
-                           near: wp.array(dtype=wp.uint8), rho: wp.array(dtype=float)):
+                           next_in_cell: wp.array(dtype=wp.int32), g: CellGrid, c: Constants,
+                           wall_x: wp.array(dtype=wp.vec3), wall_start: wp.array(dtype=wp.int32),
+                           wall_end: wp.array(dtype=wp.int32), rho: wp.array(dtype=float)):
     i = wp.tid()
     xi = x[i]
     ci = cell_of(xi, g)
@@ -224,15 +230,14 @@ def compute_density_linked(x: wp.array(dtype=wp.vec3), head: wp.array(dtype=wp.i
                     while j >= 0:
                         total += w_density(wp.length_sq(xi - x[j]), c)
                         j = next_in_cell[j]
-    rho[i] = c.mass * total
-    if near[cell_index(ci, g)] != wp.uint8(0):
-        rho[i] += boundary_density(xi, f, c)
+    rho[i] = c.mass * total + wall_density(xi, wall_x, wall_start, wall_end, g, c)
 
 
 @wp.kernel
 def compute_density_sorted(x: wp.array(dtype=wp.vec3), cell_start: wp.array(dtype=wp.int32),
-                           cell_end: wp.array(dtype=wp.int32), g: CellGrid, c: Constants, f: VoxelField,
-                           near: wp.array(dtype=wp.uint8), rho: wp.array(dtype=float)):
+                           cell_end: wp.array(dtype=wp.int32), g: CellGrid, c: Constants,
+                           wall_x: wp.array(dtype=wp.vec3), wall_start: wp.array(dtype=wp.int32),
+                           wall_end: wp.array(dtype=wp.int32), rho: wp.array(dtype=float)):
     i = wp.tid()
     xi = x[i]
     ci = cell_of(xi, g)
@@ -247,15 +252,14 @@ def compute_density_sorted(x: wp.array(dtype=wp.vec3), cell_start: wp.array(dtyp
                 last = cell_index(wp.vec3i(cx, cy, wp.min(ci[2] + CELL_REACH, g.dims[2] - 1)), g)
                 for j in range(cell_start[first], cell_end[last]):
                     total += w_density(wp.length_sq(xi - x[j]), c)
-    rho[i] = c.mass * total
-    if near[cell_index(ci, g)] != wp.uint8(0):
-        rho[i] += boundary_density(xi, f, c)
+    rho[i] = c.mass * total + wall_density(xi, wall_x, wall_start, wall_end, g, c)
 
 
 @wp.kernel
 def compute_acceleration_linked(x: wp.array(dtype=wp.vec3), v: wp.array(dtype=wp.vec3), rho: wp.array(dtype=float),
                                 head: wp.array(dtype=wp.int32), next_in_cell: wp.array(dtype=wp.int32), g: CellGrid,
-                                c: Constants, f: VoxelField, near: wp.array(dtype=wp.uint8),
+                                c: Constants, wall_x: wp.array(dtype=wp.vec3), wall_rho: wp.array(dtype=float),
+                                wall_start: wp.array(dtype=wp.int32), wall_end: wp.array(dtype=wp.int32),
                                 a: wp.array(dtype=wp.vec3)):
     """Eq. 2 with the sign note: a = g + (F_pressure + F_viscosity) / ρ."""
     i = wp.tid()
@@ -274,16 +278,15 @@ def compute_acceleration_linked(x: wp.array(dtype=wp.vec3), v: wp.array(dtype=wp
                         if j != i:
                             force += pair_force(xi, vi, pi, rho[i], x[j], v[j], rho[j], c)
                         j = next_in_cell[j]
-    acc = c.gravity + force * (c.mass / rho[i])
-    if near[cell_index(ci, g)] != wp.uint8(0):
-        acc += boundary_pressure_acceleration(xi, pi, rho[i], f, c)
-    a[i] = acc
+    a[i] = c.gravity + force * (c.mass / rho[i]) + wall_acceleration(xi, vi, pi, rho[i], wall_x, wall_rho, wall_start,
+                                                                      wall_end, g, c)
 
 
 @wp.kernel
 def compute_acceleration_sorted(x: wp.array(dtype=wp.vec3), v: wp.array(dtype=wp.vec3), rho: wp.array(dtype=float),
                                 cell_start: wp.array(dtype=wp.int32), cell_end: wp.array(dtype=wp.int32), g: CellGrid,
-                                c: Constants, f: VoxelField, near: wp.array(dtype=wp.uint8),
+                                c: Constants, wall_x: wp.array(dtype=wp.vec3), wall_rho: wp.array(dtype=float),
+                                wall_start: wp.array(dtype=wp.int32), wall_end: wp.array(dtype=wp.int32),
                                 a: wp.array(dtype=wp.vec3)):
     i = wp.tid()
     xi = x[i]
@@ -301,10 +304,8 @@ def compute_acceleration_sorted(x: wp.array(dtype=wp.vec3), v: wp.array(dtype=wp
                 for j in range(cell_start[first], cell_end[last]):
                     if j != i:
                         force += pair_force(xi, vi, pi, rho[i], x[j], v[j], rho[j], c)
-    acc = c.gravity + force * (c.mass / rho[i])
-    if near[cell_index(ci, g)] != wp.uint8(0):
-        acc += boundary_pressure_acceleration(xi, pi, rho[i], f, c)
-    a[i] = acc
+    a[i] = c.gravity + force * (c.mass / rho[i]) + wall_acceleration(xi, vi, pi, rho[i], wall_x, wall_rho, wall_start,
+                                                                      wall_end, g, c)
 
 
 @wp.kernel

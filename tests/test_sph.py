@@ -6,8 +6,9 @@ import warp as wp
 
 from simulator import sph_kernels as sk
 from simulator.neighbors import make_cell_grid, make_neighbors
-from simulator.params import SimParams, lattice_mass, w_density_numpy
-from simulator.solver import make_constants
+from simulator.params import SimParams, gradient_scale, lattice_mass, w_density_numpy
+from simulator.particles import lattice
+from simulator.solver import Solver, make_constants
 
 H = 0.1
 
@@ -155,3 +156,40 @@ def _cell(p, grid):
     c = np.clip(np.floor((p - np.array(grid.origin)) * grid.inv_size).astype(int), 0, dims - 1)
     return (c[0] * dims[1] + c[1]) * dims[2] + c[2]
 
+
+
+def test_wall_does_no_net_work_and_holds_the_fluid_off_it():
+    """A blob thrown at the floor without viscosity, artificial viscosity or gravity: kinetic plus compression
+    energy (of the particles and of the wall samples) stays constant through the bounce, and the wall's pressure
+    stops every particle before the collision step has to. A wall that pushes harder than its energy gradient
+    (a mirror pressure) gains energy here; one that pushes too little lets particles reach the wall, where the
+    collision step takes energy out."""
+    s, h, rho0, k, dt = 0.02, 0.04, 1000.0, 100.0, 2e-4
+    m = lattice_mass(s, h, rho0)
+    scale = gradient_scale(s, h, m, rho0)
+    p = SimParams(spacing=s, h=h, mass=m, rest_density=rho0, stiffness=k, sound_speed=k**0.5, viscosity=0.0,
+                  gravity=(0.0, 0.0, 0.0), dt=dt, dt_limit=dt, fixed_dt=True, frame_dt=0.01, end_time=1.0,
+                  column_height=0.1, cfl=0.4, artificial_viscosity=0.0, formulation="consistent",
+                  gradient_scale=scale)
+    x = lattice((0.06, 0.08, 0.06), (0.18, 0.20, 0.18), s)
+    v = np.tile([0.0, -0.3, 0.0], (len(x), 1))
+    free = np.zeros(12 * 12 * 2, np.uint8)  # a 12³ grid of free voxels: its bounds are the walls
+    solver = Solver(p, x, v, free, (12, 12, 12), (0, 0, 0), s, (np.zeros(3), np.full(3, 0.24)), device="cpu")
+
+    def energy():
+        def e(rho):  # compression energy per mass, ∫ p/ρ² dρ for p = k (ρ − ρ0) ≥ 0
+            rho = np.maximum(rho, rho0)
+            return k * (np.log(rho / rho0) + rho0 / rho - 1.0)
+        _, vel, rho = solver.state()
+        stored = m * e(rho).sum() + solver.constants.boundary_mass * e(solver.wall.rho.numpy()).sum()
+        return 0.5 * m * (vel**2).sum() + scale * stored  # the pressure forces are scaled by `scale`
+
+    start = energy()
+    lowest = 1.0
+    for _ in range(8):  # 0.4 s: falls 0.06 m to the wall's reach, bounces, leaves
+        solver.advance(250, dt)
+        solver._update_density()  # densities of the current positions, for the energy
+        lowest = min(lowest, float(solver.state()[0][:, 1].min()))
+        assert energy() == pytest.approx(start, rel=0.01)
+        assert solver.diagnostics()["wall_contacts"] == 0
+    assert lowest > 0.25 * s, f"a particle came within {lowest:.4f} m of the floor"

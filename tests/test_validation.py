@@ -55,11 +55,18 @@ def test_tank_settles_to_hydrostatic_pressure(tmp_path):
         warnings.simplefilter("ignore")
         run_scene(SCENES / "tank_at_rest.toml", output=out, device="cpu", cache_directory=tmp_path / "c")
     t, x, rho, params = analysis.read_run(out)
-    profile = analysis.hydrostatic_profile(x[-1], rho[-1], params, (0, 0, 0), (0.4, 0.4, 0.2))
-    # measured after 1 s: interior within 10%, near walls within 27% (issue 4's targets 2% and 5%: not yet met)
-    assert profile["worst_interior"] < 0.15, f"interior pressure off by {profile['worst_interior']:.1%}: {profile}"
-    assert profile["worst_near_wall"] < 0.35, f"near-wall pressure off by {profile['worst_near_wall']:.1%}: {profile}"
-    assert abs(profile["surface"] - 0.3) < 0.03, f"free surface at {profile['surface']:.4f} m, started at 0.3 m"
+    # the column starts at uniform density and oscillates about hydrostatics while it settles (±40% per frame in
+    # the first second): the state it settles to is the mean over the frames of the second half
+    profiles = [analysis.hydrostatic_profile(x[i], rho[i], params, (0, 0, 0), (0.4, 0.4, 0.2))
+                for i in range(len(t)) if t[i] >= 0.5 * t[-1] - 1e-9]
+    interior = np.mean([[b["interior"] for b in p["bands"]] for p in profiles], axis=0)
+    near_wall = np.mean([[b["near_wall"] for b in p["bands"]] for p in profiles], axis=0)
+    surface = np.mean([p["surface"] for p in profiles])
+    # measured over 0.5-1 s: interior +2.7%, near walls +2.6%, surface 0.2965 m (issue 4's targets 2% and 5%);
+    # wall samples without a pressure of their own gave +18% near walls and a surface 8 mm down
+    assert np.abs(interior - 1).max() < 0.10, f"interior pressure / hydrostatic {interior} (mean over 0.5-1 s)"
+    assert np.abs(near_wall - 1).max() < 0.10, f"near-wall pressure / hydrostatic {near_wall} (mean over 0.5-1 s)"
+    assert abs(surface - 0.3) < 0.01, f"free surface at {surface:.4f} m (mean over 0.5-1 s), started at 0.3 m"
 
 
 def test_too_low_stiffness_warns(tmp_path):

@@ -1,0 +1,65 @@
+"""Wall samples on the device: listed and sorted by the fluid's cells once per run, their densities each step.
+
+The list is static (voxels do not move), so it is sorted once with the fluid's own counting sort; the fluid
+kernels then find the samples near a particle by the same cell ranges, whichever neighbour method the fluid uses.
+"""
+
+from __future__ import annotations
+
+import math
+
+import warp as wp
+
+from . import wall_kernels as wk
+from .neighbors import SortedCells
+
+
+class WallSamples:
+    """Solid voxels within h of a free voxel, as boundary particles at rest. x: (B,) centres sorted by cell [m];
+    rho: (B,) their densities [kg/m³] after `update`; start, end: their cell ranges in the fluid's CellGrid."""
+
+    def __init__(self, field, cells, constants, h: float, device):
+        self.device = device
+        self.constants = constants
+        self.cells = cells
+        pad = math.ceil(h * field.inv_size)
+        padded = [field.dims[a] + 2 * pad for a in range(3)]
+        voxels = padded[0] * padded[1] * padded[2]
+        is_sample = wp.empty(voxels, dtype=wp.int32, device=device)
+        slot = wp.empty(voxels, dtype=wp.int32, device=device)
+        wp.launch(wk.mark_wall_samples, dim=voxels, device=device, inputs=[field, pad, h], outputs=[is_sample])
+        wp.utils.array_scan(is_sample, slot, inclusive=False)
+        self.count = int(slot.numpy()[-1] + is_sample.numpy()[-1])  # one read, at setup
+        unsorted = wp.empty(self.count, dtype=wp.vec3, device=device)
+        wp.launch(wk.gather_wall_samples, dim=voxels, device=device, inputs=[field, pad, is_sample, slot],
+                  outputs=[unsorted])
+        order = SortedCells(cells, self.count, device)
+        self.x = wp.empty(self.count, dtype=wp.vec3, device=device)
+        if self.count:
+            # the sort carries velocities and ids along; samples have neither, so zeros go with them
+            zeros_v = wp.zeros(self.count, dtype=wp.vec3, device=device)
+            zeros_i = wp.zeros(self.count, dtype=wp.int32, device=device)
+            order.build(unsorted, zeros_v, zeros_i, self.x, wp.empty_like(zeros_v), wp.empty_like(zeros_i))
+        else:
+            order.cell_start.zero_()
+            order.cell_end.zero_()
+        self.start, self.end = order.cell_start, order.cell_end
+        self.rho_static = wp.empty(self.count, dtype=float, device=device)
+        wp.launch(wk.compute_wall_static_density, dim=self.count, device=device, inputs=[self.x, field, constants],
+                  outputs=[self.rho_static])
+        self.rho = wp.clone(self.rho_static)
+
+    def ranges(self):
+        """(x, start, end): what the fluid's density kernels take."""
+        return self.x, self.start, self.end
+
+    def with_density(self):
+        """(x, rho, start, end): what the fluid's acceleration kernels take."""
+        return self.x, self.rho, self.start, self.end
+
+    def update(self, fluid_x, neighbors):
+        """ρ_b of every sample for the fluid at fluid_x, found through `neighbors` (its lists are current)."""
+        kernel = wk.compute_wall_density_linked if neighbors.name == "linked" else wk.compute_wall_density_sorted
+        wp.launch(kernel, dim=self.count, device=self.device,
+                  inputs=[self.x, self.rho_static, fluid_x, *neighbors.arrays(), self.cells, self.constants],
+                  outputs=[self.rho])

@@ -1,0 +1,130 @@
+"""Wall samples in Warp kernels: the solid voxels within h of a free voxel, each a boundary particle at rest at its
+voxel's centre with its own density and pressure (the fluid kernels' `wall_density` and
+`wall_acceleration` in sph_kernels.py say why).
+
+Once per run: `mark_wall_samples` and `gather_wall_samples` list them (voxels outside the grid count, the domain's
+walls being solid), then `compute_wall_static_density` sums their solid neighbours. Each step:
+`compute_wall_density_*` adds the fluid near them, in the two neighbour forms of the fluid kernels.
+"""
+
+import warp as wp
+
+from .collision_kernels import VoxelField, is_solid
+from .sph_kernels import CELL_REACH, CellGrid, Constants, cell_index, cell_of, w_density
+
+
+@wp.func
+def padded_voxel(tid: int, f: VoxelField, pad: int) -> wp.vec3i:
+    """Voxel (i, j, k) of the grid grown by `pad` voxels on every side, from its flat index (z fastest)."""
+    nz = f.dims[2] + 2 * pad
+    ny = f.dims[1] + 2 * pad
+    return wp.vec3i(tid / (ny * nz) - pad, (tid / nz) % ny - pad, tid % nz - pad)
+
+
+@wp.func
+def is_free(f: VoxelField, i: int, j: int, k: int) -> bool:
+    """A voxel a particle can be in: inside the grid and not solid."""
+    if i < 0 or j < 0 or k < 0 or i >= f.dims[0] or j >= f.dims[1] or k >= f.dims[2]:
+        return False
+    return not is_solid(f, i, j, k)
+
+
+@wp.func
+def solid_voxel_density(xi: wp.vec3, f: VoxelField, c: Constants) -> float:
+    """Σ_b m_b W(|x_i − x_b|) over every solid voxel within h (voxels outside the grid count: the domain's walls),
+    the voxel itself included: the static part of a wall sample's density."""
+    p = (xi - f.origin) * f.inv_size
+    reach = c.h * f.inv_size
+    total = float(0.0)
+    for i in range(int(wp.floor(p[0] - reach)), int(wp.floor(p[0] + reach)) + 1):
+        for j in range(int(wp.floor(p[1] - reach)), int(wp.floor(p[1] + reach)) + 1):
+            for k in range(int(wp.floor(p[2] - reach)), int(wp.floor(p[2] + reach)) + 1):
+                if is_solid(f, i, j, k):
+                    xb = f.origin + wp.vec3(float(i) + 0.5, float(j) + 0.5, float(k) + 0.5) * f.size
+                    total += w_density(wp.length_sq(xi - xb), c)
+    return c.boundary_mass * total
+
+
+@wp.kernel
+def mark_wall_samples(f: VoxelField, pad: int, h: float, is_sample: wp.array(dtype=wp.int32)):
+    """1 for a solid voxel whose centre is within h of some point of a free voxel (a particle can be anywhere in
+    it), else 0; over the grid grown by pad = ceil(h / voxel) voxels, so the domain's walls get samples too."""
+    tid = wp.tid()
+    v = padded_voxel(tid, f, pad)
+    is_sample[tid] = 0
+    if not is_solid(f, v[0], v[1], v[2]):
+        return
+    reach2 = (h * f.inv_size) * (h * f.inv_size)
+    for di in range(-pad, pad + 1):
+        for dj in range(-pad, pad + 1):
+            for dk in range(-pad, pad + 1):
+                # distance from this centre to the nearest point of voxel v + (di, dj, dk), in voxels
+                gi = wp.max(float(wp.abs(di)) - 0.5, 0.0)
+                gj = wp.max(float(wp.abs(dj)) - 0.5, 0.0)
+                gk = wp.max(float(wp.abs(dk)) - 0.5, 0.0)
+                if gi * gi + gj * gj + gk * gk < reach2 and is_free(f, v[0] + di, v[1] + dj, v[2] + dk):
+                    is_sample[tid] = 1
+                    return
+
+
+@wp.kernel
+def gather_wall_samples(f: VoxelField, pad: int, is_sample: wp.array(dtype=wp.int32),
+                        slot: wp.array(dtype=wp.int32), x: wp.array(dtype=wp.vec3)):
+    """Voxel centres of the marked voxels, packed at their exclusive-scan slots."""
+    tid = wp.tid()
+    if is_sample[tid] == 1:
+        v = padded_voxel(tid, f, pad)
+        x[slot[tid]] = f.origin + wp.vec3(float(v[0]) + 0.5, float(v[1]) + 0.5, float(v[2]) + 0.5) * f.size
+
+
+@wp.kernel
+def compute_wall_static_density(x: wp.array(dtype=wp.vec3), f: VoxelField, c: Constants,
+                                rho_static: wp.array(dtype=float)):
+    """The solid part of a sample's density (itself included, as a particle's own mass is in its density): the
+    voxels never move, so once per run."""
+    b = wp.tid()
+    rho_static[b] = solid_voxel_density(x[b], f, c)
+
+
+@wp.kernel
+def compute_wall_density_linked(wall_x: wp.array(dtype=wp.vec3), rho_static: wp.array(dtype=float),
+                                x: wp.array(dtype=wp.vec3), head: wp.array(dtype=wp.int32),
+                                next_in_cell: wp.array(dtype=wp.int32), g: CellGrid, c: Constants,
+                                wall_rho: wp.array(dtype=float)):
+    """ρ_b = static part + Σ_j m W(|x_b − x_j|) over the fluid in the per-cell linked lists."""
+    b = wp.tid()
+    xb = wall_x[b]
+    cb = cell_of(xb, g)  # samples outside the domain fall in its edge cells: still within the stencil's reach
+    total = float(0.0)
+    for dx in range(-CELL_REACH, CELL_REACH + 1):
+        for dy in range(-CELL_REACH, CELL_REACH + 1):
+            for dz in range(-CELL_REACH, CELL_REACH + 1):
+                cj = wp.vec3i(cb[0] + dx, cb[1] + dy, cb[2] + dz)
+                if cj[0] >= 0 and cj[0] < g.dims[0] and cj[1] >= 0 and cj[1] < g.dims[1] and cj[2] >= 0 and cj[2] < g.dims[2]:
+                    j = head[cell_index(cj, g)]
+                    while j >= 0:
+                        total += w_density(wp.length_sq(xb - x[j]), c)
+                        j = next_in_cell[j]
+    wall_rho[b] = rho_static[b] + c.mass * total
+
+
+@wp.kernel
+def compute_wall_density_sorted(wall_x: wp.array(dtype=wp.vec3), rho_static: wp.array(dtype=float),
+                                x: wp.array(dtype=wp.vec3), cell_start: wp.array(dtype=wp.int32),
+                                cell_end: wp.array(dtype=wp.int32), g: CellGrid, c: Constants,
+                                wall_rho: wp.array(dtype=float)):
+    """ρ_b = static part + Σ_j m W(|x_b − x_j|) over the fluid sorted by cell."""
+    b = wp.tid()
+    xb = wall_x[b]
+    cb = cell_of(xb, g)
+    total = float(0.0)
+    for dx in range(-CELL_REACH, CELL_REACH + 1):
+        for dy in range(-CELL_REACH, CELL_REACH + 1):
+            cx = cb[0] + dx
+            cy = cb[1] + dy
+            if cx >= 0 and cx < g.dims[0] and cy >= 0 and cy < g.dims[1]:
+                first = cell_index(wp.vec3i(cx, cy, wp.max(cb[2] - CELL_REACH, 0)), g)
+                last = cell_index(wp.vec3i(cx, cy, wp.min(cb[2] + CELL_REACH, g.dims[2] - 1)), g)
+                for j in range(cell_start[first], cell_end[last]):
+                    total += w_density(wp.length_sq(xb - x[j]), c)
+    wall_rho[b] = rho_static[b] + c.mass * total

@@ -26,25 +26,32 @@ def pareto(points):
     return sorted(front, key=lambda i: points[i][0])
 
 
-def cfl_chart(report, out):
-    rows = [r for r in report["cfl"] if not r["diverged"]]
+def dam_break_chart(report, sweep, key, label, default, out):
+    """One dam_break sweep (report[sweep], rows keyed by `key`): max density error and the surge front's RMS error against
+    Martin & Moyce (where the run recorded it), each against wall seconds per simulated second."""
+    rows = [r for r in report[sweep] if not r["diverged"]]
     cost = [1.0 / r["simulated_per_wall_s"] for r in rows]  # wall seconds per simulated second
-    error = [100 * r["max_density_error"] for r in rows]
-    fig, ax = plt.subplots(figsize=(6, 4))
-    ax.plot(cost, error, "o", color="tab:blue")
-    for r, x, y in zip(rows, cost, error):
-        ax.annotate(f"CFL {r['cfl']:g}", (x, y), textcoords="offset points", xytext=(4, 4), fontsize=8)
-    front = pareto(list(zip(cost, error)))
-    ax.plot([cost[i] for i in front], [error[i] for i in front], "-", color="tab:orange", label="Pareto front")
-    default = [i for i, r in enumerate(rows) if r["cfl"] == report["default_cfl"]]
-    if default:
-        ax.plot(cost[default[0]], error[default[0]], "*", ms=16, color="tab:red", label=f"default CFL {report['default_cfl']}")
-    diverged = [r["cfl"] for r in report["cfl"] if r["diverged"]]
-    title = "dam_break, spacing 0.01: time step against density error"
-    ax.set_title(title + (f"\n(diverged: CFL {', '.join(map(str, diverged))})" if diverged else ""), fontsize=9)
-    ax.set_xlabel(f"wall seconds per simulated second ({report['card']})")
-    ax.set_ylabel("max density error over the run [%]")
-    ax.legend(fontsize=8)
+    panels = [("max_density_error", "max density error over the run [%]")]
+    if all(r.get("front_rms") is not None for r in rows):
+        panels.append(("front_rms", "surge front RMS error vs Martin & Moyce [%]"))
+    fig, axes = plt.subplots(1, len(panels), figsize=(6 * len(panels), 4), squeeze=False)
+    for ax, (metric, ylabel) in zip(axes[0], panels):
+        error = [100 * r[metric] for r in rows]
+        ax.plot(cost, error, "o", color="tab:blue")
+        for r, x, y in zip(rows, cost, error):
+            ax.annotate(f"{label} {r[key]:g}", (x, y), textcoords="offset points", xytext=(4, 4), fontsize=8)
+        front = pareto(list(zip(cost, error)))
+        ax.plot([cost[i] for i in front], [error[i] for i in front], "-", color="tab:orange", label="Pareto front")
+        marked = [i for i, r in enumerate(rows) if r[key] == default]
+        if marked:
+            ax.plot(cost[marked[0]], error[marked[0]], "*", ms=16, color="tab:red", label=f"default {label} {default:g}")
+        ax.set_xscale("log")
+        ax.set_xlabel(f"wall seconds per simulated second ({report['card']})")
+        ax.set_ylabel(ylabel)
+        ax.legend(fontsize=8)
+    diverged = [f"{r[key]:g}" for r in report[sweep] if r["diverged"]]
+    title = f"dam_break, spacing {report.get('spacing', 0.01):g} m, {report.get('end', 0.5):g} s: {label.rstrip(' =')} against accuracy"
+    fig.suptitle(title + (f" (diverged: {label} {', '.join(diverged)})" if diverged else ""), fontsize=9)
     fig.tight_layout()
     fig.savefig(out, dpi=120)
     plt.close(fig)
@@ -105,8 +112,12 @@ def main():
             continue
         report = json.loads(tradeoffs.read_text())
         if "cfl" in report:
-            cfl_chart(report, CHARTS / "cfl.png")
+            dam_break_chart(report, "cfl", "cfl", "CFL", report["default_cfl"], CHARTS / "cfl.png")
             made.append(f"cfl.png ({tradeoffs.name})")
+        if "sound" in report:
+            dam_break_chart(report, "sound", "sound_factor", "c0/√(2gH) =", report["default_sound_factor"],
+                            CHARTS / "sound_speed.png")
+            made.append(f"sound_speed.png ({tradeoffs.name})")
         if "neighbors" in report:
             neighbor_chart(report, CHARTS / "neighbors.png")
             made.append(f"neighbors.png ({tradeoffs.name})")

@@ -1,10 +1,12 @@
-"""Speed against accuracy (issue 4's charts 3 and 4), measured on one device, JSON for plot_tradeoffs.py.
+"""Speed against accuracy (issue 4's charts 3 and 4, and the sound speed), on one device, JSON for plot_tradeoffs.py.
 
-    python benchmarks/tradeoffs.py --device cuda            # CFL factor sweep and neighbour-method sweep
-    python benchmarks/plot_tradeoffs.py results/tradeoffs-cuda.json
+    python benchmarks/tradeoffs.py --device cuda --spacing 0.005   # all three sweeps on a GPU
+    python benchmarks/tradeoffs.py --device cpu --what cfl          # the 2-core CPU: spacing 0.01
+    python benchmarks/plot_tradeoffs.py                             # charts from results/tradeoffs-*.json
 
-- cfl: dam_break at spacing 0.01, CFL factor 0.1 … 1.0: max density error and largest speed over the run against
-  steps/s and simulated seconds per wall second.
+- cfl: dam_break, CFL factor 0.1 … 1.0: max density error and the surge front's RMS error against Martin & Moyce,
+  against simulated seconds per wall second.
+- sound: the same with the sound speed at 5, 10 (the derived default), 20 and 40 × √(2 g H).
 - neighbors: dragon_box at ¼, 1, 4 and 16 × 65,536 particles, sorted vs linked: time per step.
 """
 
@@ -12,6 +14,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import tempfile
 import time
 import warnings
@@ -21,30 +24,43 @@ from common import ROOT  # noqa: E402  (puts the repository on sys.path, quiets 
 
 import warp as wp  # noqa: E402
 
+import validate  # noqa: E402
+from voxelizer.errors import SimulationError  # noqa: E402
 from simulate_bench import scaled_scene, time_ours  # noqa: E402
-from simulator.run import run_scene  # noqa: E402
 
 CFL_FACTORS = (0.1, 0.2, 0.3, 0.4, 0.6, 0.8, 1.0)
+SOUND_FACTORS = (5.0, 10.0, 20.0, 40.0)
 SIZES = (0.25, 1.0, 4.0, 16.0)
 
 
-def cfl_sweep(directory: Path, device: str, end: float) -> list:
+def dam_break_sweep(directory: Path, device: str, end: float, spacing: float, key: str, values, extra) -> list:
+    """dam_break at `spacing` once per value, `extra(value)` giving the scene's text replacements: the max density
+    error and the surge front's RMS error against Martin & Moyce (the worse of the two curves) against speed."""
     rows = []
-    for cfl in CFL_FACTORS:
-        text = (ROOT / "scenes/dam_break.toml").read_text().replace("output_rate = 30.0",
-                                                                    f"output_rate = 30.0\ncfl = {cfl}")
-        scene = directory / f"dam_cfl_{cfl}.toml"
-        scene.write_text(text)
+    for value in values:
         try:
-            s = run_scene(scene, output=directory / f"cfl_{cfl}.h5", end_time=end, device=device,
-                          cache_directory=directory / "cache")
-            rows.append({"cfl": cfl, "dt": s["dt"], "steps_per_s": s["steps_per_s"], "max_density_error":
-                         s["max_density_error"], "wall_s": s["wall_s"], "simulated_per_wall_s": end / s["wall_s"],
-                         "diverged": False})
-        except Exception as exc:  # a diverged run is a result here
-            rows.append({"cfl": cfl, "diverged": True, "error": str(exc)})
-        print(rows[-1], flush=True)
+            row = validate.dam_break(directory, spacing, device, end, **extra(value))
+            row.update({key: value, "simulated_per_wall_s": end / row["wall_s"], "diverged": False})
+            row.pop("front_error")
+        except SimulationError as exc:  # a diverged run is a result here
+            row = {key: value, "diverged": True, "error": str(exc)}
+        rows.append(row)
+        print({k: v for k, v in row.items() if k in (key, "dt", "steps_per_s", "max_density_error", "front_rms",
+                                                      "diverged")}, flush=True)
     return rows
+
+
+def cfl_sweep(directory, device, end, spacing):
+    return dam_break_sweep(directory, device, end, spacing, "cfl", CFL_FACTORS,
+                           lambda cfl: {"output_rate = 100.0": f"output_rate = 100.0\ncfl = {cfl}"})
+
+
+def sound_sweep(directory, device, end, spacing):
+    """Sound speed c0 = f √(2 g H) (f = 10: the scene's own derived value, unchanged): weakly compressible SPH trades density error,
+    about (v/c0)², against a time step ∝ 1/c0."""
+    expected = math.sqrt(2 * 9.81 * 0.4)
+    return dam_break_sweep(directory, device, end, spacing, "sound_factor", SOUND_FACTORS,
+                           lambda f: {} if f == 10.0 else {"[physics]": f"[physics]\nsound_speed = {f * expected!r}"})
 
 
 def neighbor_sweep(directory: Path, device: str, steps: int) -> list:
@@ -62,8 +78,9 @@ def neighbor_sweep(directory: Path, device: str, steps: int) -> list:
 def main():
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--device", default=None)
-    parser.add_argument("--what", default="cfl,neighbors")
-    parser.add_argument("--end", type=float, default=0.5, help="simulated seconds of each CFL run")
+    parser.add_argument("--what", default="cfl,sound,neighbors")
+    parser.add_argument("--end", type=float, default=0.35, help="simulated seconds of each dam_break run")
+    parser.add_argument("--spacing", type=float, default=0.01, help="dam_break particle spacing [m]")
     parser.add_argument("--steps", type=int, default=200)
     parser.add_argument("--out", type=Path, default=None)
     args = parser.parse_args()
@@ -71,15 +88,16 @@ def main():
     device = wp.get_device(args.device).alias
     warnings.simplefilter("ignore")
     report = {"device": device, "card": wp.get_device(device).name, "warp": wp.__version__,
-              "date": time.strftime("%Y-%m-%d"), "default_cfl": 0.4}
-    with tempfile.TemporaryDirectory() as tmp:
-        tmp = Path(tmp)
-        if "cfl" in args.what:
-            report["cfl"] = cfl_sweep(tmp, device, args.end)
-        if "neighbors" in args.what:
-            report["neighbors"] = neighbor_sweep(tmp, device, args.steps)
+              "date": time.strftime("%Y-%m-%d"), "default_cfl": 0.4,
+              "default_sound_factor": 10.0, "spacing": args.spacing, "end": args.end}
     out = args.out or ROOT / "benchmarks/results" / f"tradeoffs-{device.split(':')[0]}.json"
-    out.write_text(json.dumps(report, indent=1))
+    sweeps = {"cfl": lambda tmp: cfl_sweep(tmp, device, args.end, args.spacing),
+              "sound": lambda tmp: sound_sweep(tmp, device, args.end, args.spacing),
+              "neighbors": lambda tmp: neighbor_sweep(tmp, device, args.steps)}
+    with tempfile.TemporaryDirectory() as tmp:
+        for name in (n for n in args.what.split(",") if n in sweeps):
+            report[name] = sweeps[name](Path(tmp))
+            out.write_text(json.dumps(report, indent=1))  # after every sweep: a run cut short keeps the rest
     print(f"wrote {out}")
 
 

@@ -36,16 +36,20 @@ def variant(directory: Path, name: str, **replace) -> Path:
     return path
 
 
-def dam_break(directory: Path, spacing: float, device: str) -> dict:
+def dam_break(directory: Path, spacing: float, device: str, end: float = 0.35, **extra) -> dict:
+    """dam_break at `spacing` for `end` s, frames at 100 Hz; `extra`: more text replacements of the scene file."""
     scene = variant(directory, "dam_break", **{"particle_spacing = 0.01": f"particle_spacing = {spacing}",
-                                               "end = 0.5": "end = 0.35", "output_rate = 30.0": "output_rate = 100.0"})
+                                               "end = 0.5": f"end = {end}", "output_rate = 30.0": "output_rate = 100.0"},
+                    **extra)
     out = directory / f"dam_{spacing}.h5"
     summary = run_scene(scene, output=out, device=device, cache_directory=directory / "cache")
     t, x, _, _ = analysis.read_run(out)
     fronts = analysis.surge_front(x)
     errors = {c.stem: analysis.martin_moyce_error(t, fronts, 0.2, c) for c in sorted(CURVES.glob("martin_moyce*.csv"))}
     return {"case": "dam_break", "spacing": spacing, "particles": summary["particles"], "wall_s": summary["wall_s"],
-            "max_density_error": summary["max_density_error"], "front_error": errors}
+            "steps_per_s": summary["steps_per_s"], "dt": summary["dt"], "sound_speed": summary["sound_speed"],
+            "max_density_error": summary["max_density_error"], "front_error": errors,
+            "front_rms": max(e["rms_relative_error"] for e in errors.values())}
 
 
 def tank(directory: Path, spacing: float, end: float, device: str) -> dict:
@@ -75,24 +79,29 @@ def main():
     device = wp.get_device(args.device).alias
     rows = []
     warnings.simplefilter("ignore")
+    report = {"device": device, "card": wp.get_device(device).name, "warp": wp.__version__,
+              "date": time.strftime("%Y-%m-%d"), "rows": rows}
+    out = args.out or ROOT / "benchmarks/results" / f"validate-{device.split(':')[0]}.json"
+
+    def save():  # after every case: a run cut short keeps what it measured
+        out.write_text(json.dumps(report, indent=1))
+
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         for spacing in (float(s) for s in args.spacings.split(",")):
             row = dam_break(tmp, spacing, device)
             rows.append(row)
+            save()
             errs = ", ".join(f"{k[-12:]} {v['rms_relative_error']:.1%}" for k, v in row["front_error"].items())
             print(f"dam_break s={spacing} n={row['particles']}: front RMS {errs}; max density error "
                   f"{row['max_density_error']:.1%} ({row['wall_s']:.0f} s)", flush=True)
         row = tank(tmp, args.tank_spacing, args.tank_end, device)
         rows.append(row)
+        save()
         p = row["final_profile"]
         print(f"tank_at_rest s={args.tank_spacing} {args.tank_end:g} s: surface {row['surface'][0]:.4f} -> "
               f"{row['surface'][-1]:.4f} m (block top 0.3), pressure/hydrostatic worst interior {p['worst_interior']:.1%}, "
               f"near wall {p['worst_near_wall']:.1%}, last max speed {row['max_displacement_speed'][-1]:.4f} m/s", flush=True)
-    report = {"device": device, "card": wp.get_device(device).name, "warp": wp.__version__,
-              "date": time.strftime("%Y-%m-%d"), "rows": rows}
-    out = args.out or ROOT / "benchmarks/results" / f"validate-{device.split(':')[0]}.json"
-    out.write_text(json.dumps(report, indent=1))
     print(f"wrote {out}")
 
 

@@ -154,23 +154,31 @@ def pair_force(xi: wp.vec3, vi: wp.vec3, pi: float, rhoi: float, xj: wp.vec3, vj
 
 
 @wp.func
-def wall_density(xi: wp.vec3, wall_x: wp.array(dtype=wp.vec3), wall_start: wp.array(dtype=wp.int32),
-                 wall_end: wp.array(dtype=wp.int32), g: CellGrid, c: Constants) -> float:
-    """Σ_b m_b W(|x_i − x_b|) over the wall samples within h: the neighbours a particle at a wall lacks (the paper
-    has none; without them wall particles are underdense, carry no pressure, and the fluid sinks into the wall).
-    The samples are sorted by the fluid's cells, so this walks their cell ranges like `compute_density_sorted`."""
+def sorted_density_sum(xi: wp.vec3, points: wp.array(dtype=wp.vec3), start: wp.array(dtype=wp.int32),
+                       end: wp.array(dtype=wp.int32), g: CellGrid, c: Constants) -> float:
+    """Σ W(|x_i − x_j|) over the points within h, `points` sorted by the fluid's cells with their ranges in
+    start/end: the fluid itself (`compute_density_sorted`), or the wall samples, for fluid and samples alike."""
     ci = cell_of(xi, g)
     total = float(0.0)
     for dx in range(-CELL_REACH, CELL_REACH + 1):
         for dy in range(-CELL_REACH, CELL_REACH + 1):
+            # cells along z are adjacent in memory: one contiguous run of points for the 2 CELL_REACH + 1 of them
             cx = ci[0] + dx
             cy = ci[1] + dy
             if cx >= 0 and cx < g.dims[0] and cy >= 0 and cy < g.dims[1]:
                 first = cell_index(wp.vec3i(cx, cy, wp.max(ci[2] - CELL_REACH, 0)), g)
                 last = cell_index(wp.vec3i(cx, cy, wp.min(ci[2] + CELL_REACH, g.dims[2] - 1)), g)
-                for b in range(wall_start[first], wall_end[last]):
-                    total += w_density(wp.length_sq(xi - wall_x[b]), c)
-    return c.boundary_mass * total
+                for j in range(start[first], end[last]):
+                    total += w_density(wp.length_sq(xi - points[j]), c)
+    return total
+
+
+@wp.func
+def wall_density(xi: wp.vec3, wall_x: wp.array(dtype=wp.vec3), wall_start: wp.array(dtype=wp.int32),
+                 wall_end: wp.array(dtype=wp.int32), g: CellGrid, c: Constants) -> float:
+    """Σ_b m_b W(|x_i − x_b|) over the wall samples within h: the neighbours a particle at a wall lacks (the paper
+    has none; without them wall particles are underdense, carry no pressure, and the fluid sinks into the wall)."""
+    return c.boundary_mass * sorted_density_sum(xi, wall_x, wall_start, wall_end, g, c)
 
 
 @wp.func
@@ -240,19 +248,8 @@ def compute_density_sorted(x: wp.array(dtype=wp.vec3), cell_start: wp.array(dtyp
                            wall_end: wp.array(dtype=wp.int32), rho: wp.array(dtype=float)):
     i = wp.tid()
     xi = x[i]
-    ci = cell_of(xi, g)
-    total = float(0.0)
-    for dx in range(-CELL_REACH, CELL_REACH + 1):
-        for dy in range(-CELL_REACH, CELL_REACH + 1):
-            # cells along z are adjacent in memory: one contiguous run of particles for the three of them
-            cx = ci[0] + dx
-            cy = ci[1] + dy
-            if cx >= 0 and cx < g.dims[0] and cy >= 0 and cy < g.dims[1]:
-                first = cell_index(wp.vec3i(cx, cy, wp.max(ci[2] - CELL_REACH, 0)), g)
-                last = cell_index(wp.vec3i(cx, cy, wp.min(ci[2] + CELL_REACH, g.dims[2] - 1)), g)
-                for j in range(cell_start[first], cell_end[last]):
-                    total += w_density(wp.length_sq(xi - x[j]), c)
-    rho[i] = c.mass * total + wall_density(xi, wall_x, wall_start, wall_end, g, c)
+    rho[i] = c.mass * sorted_density_sum(xi, x, cell_start, cell_end, g, c) + \
+        wall_density(xi, wall_x, wall_start, wall_end, g, c)
 
 
 @wp.kernel

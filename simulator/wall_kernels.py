@@ -10,7 +10,7 @@ walls being solid), then `compute_wall_static_density` sums their solid neighbou
 import warp as wp
 
 from .collision_kernels import VoxelField, is_solid
-from .sph_kernels import CELL_REACH, CellGrid, Constants, cell_index, cell_of, w_density
+from .sph_kernels import CELL_REACH, CellGrid, Constants, cell_index, cell_of, sorted_density_sum, w_density
 
 
 @wp.func
@@ -115,16 +115,4 @@ def compute_wall_density_sorted(wall_x: wp.array(dtype=wp.vec3), rho_static: wp.
                                 wall_rho: wp.array(dtype=float)):
     """ρ_b = static part + Σ_j m W(|x_b − x_j|) over the fluid sorted by cell."""
     b = wp.tid()
-    xb = wall_x[b]
-    cb = cell_of(xb, g)
-    total = float(0.0)
-    for dx in range(-CELL_REACH, CELL_REACH + 1):
-        for dy in range(-CELL_REACH, CELL_REACH + 1):
-            cx = cb[0] + dx
-            cy = cb[1] + dy
-            if cx >= 0 and cx < g.dims[0] and cy >= 0 and cy < g.dims[1]:
-                first = cell_index(wp.vec3i(cx, cy, wp.max(cb[2] - CELL_REACH, 0)), g)
-                last = cell_index(wp.vec3i(cx, cy, wp.min(cb[2] + CELL_REACH, g.dims[2] - 1)), g)
-                for j in range(cell_start[first], cell_end[last]):
-                    total += w_density(wp.length_sq(xb - x[j]), c)
-    wall_rho[b] = rho_static[b] + c.mass * total
+    wall_rho[b] = rho_static[b] + c.mass * sorted_density_sum(wall_x[b], x, cell_start, cell_end, g, c)

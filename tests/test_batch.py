@@ -291,3 +291,18 @@ def test_slurm_dask_script_with_a_stand_in_srun(tmp_path, warm):
     records = [batch.read_marker(tmp_path / "runs" / c.case_id) for c in load_sweep(sweep).cases]
     assert [r["status"] for r in records] == ["done", "done"]
     assert all(r["worker"] and r["worker"].startswith(os.uname().nodename.split(".")[0]) for r in records), records
+
+
+def test_results_do_not_depend_on_how_many_workers_ran_them(tmp_path, cluster):
+    """Issue 7's requirement on a CPU pool: the same cases on one in-process worker and on the two-worker cluster
+    give bit-identical trajectories (each case runs alone on its device; nothing is shared but the voxel file)."""
+    sweep = load_sweep(write_sweep(tmp_path / "s.toml", {"physics.viscosity": "[1e-3, 1e-2]"}))
+    alone = batch.run_sweep(sweep, tmp_path / "one", only=[0, 1], device="cpu", cache_directory=tmp_path / "c")
+    pooled = batch.run_sweep(sweep, tmp_path / "two", scheduler=cluster, device="cpu", cache_directory=tmp_path / "c")
+    assert alone.counts["done"] == pooled.counts["done"] == 2
+    for case in sweep.cases:
+        with h5py.File(tmp_path / "one" / case.case_id / batch.TRAJECTORY, "r") as a, \
+                h5py.File(tmp_path / "two" / case.case_id / batch.TRAJECTORY, "r") as b:
+            for name in ("position", "velocity", "density"):
+                x, y = a[f"particles/fluid/{name}/value"][:], b[f"particles/fluid/{name}/value"][:]
+                assert x.shape == y.shape and (x == y).all(), f"{case.case_id} {name} differs"

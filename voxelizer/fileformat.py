@@ -134,11 +134,20 @@ def read_header(path) -> dict:
     return json.loads(data[_PREFIX.size:_PREFIX.size + header_len])
 
 
+def default_file_mode() -> int:
+    """The mode a plain open() would give a new file (0o666 less the umask): mkstemp's 0o600 would hide results
+    from the user's group and from other accounts reading a shared cache."""
+    umask = os.umask(0)
+    os.umask(umask)
+    return 0o666 & ~umask
+
+
 def write_atomic(path: Path, data: bytes) -> None:
     """Write to a temporary file beside `path`, then rename: no partial file ever carries the final name."""
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     try:
+        os.chmod(tmp, default_file_mode())
         with os.fdopen(fd, "wb") as handle:
             handle.write(data)
             handle.flush()

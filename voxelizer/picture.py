@@ -18,6 +18,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from .errors import OptionError
+from .fileformat import default_file_mode
 
 DPI = 100
 MIN_SIDE, MAX_SIDE = 64, 8192  # below 64 px no panel is legible; above 8192 Agg needs gigabytes
@@ -97,6 +98,7 @@ def write_images(path: Path, images: list, fps: float = 10.0) -> int:
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=suffix, dir=path.parent)
     os.close(fd)
     try:
+        os.chmod(tmp, default_file_mode())
         if suffix == ".png":
             imageio.imwrite(tmp, images[0], format="PNG")
         elif suffix == ".gif":

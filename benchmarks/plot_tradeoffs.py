@@ -75,28 +75,48 @@ def neighbor_chart(report, out):
 
 
 def voxel_chart(gpu, cpu, out, default_resolution=128):
-    """Voxel size against time (GPU) and against accuracy (CPU run), both methods, dragon and armadillo."""
-    fig, axes = plt.subplots(1, 2, figsize=(10, 4))
+    """Chart 1: voxelize time (GPU) against accuracy (CPU run: libigl reference), both methods and trimesh, dragon
+    and armadillo. Left: wrong voxels as a share of the true inside, with the Pareto front over the gap-free
+    results (the paper's leak, so they cannot be on it); right: shell gaps against voxel size."""
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.2))
+    styles = {"conservative": ("tab:blue", "ours (conservative)"), "paper": ("tab:green", "paper (depth maps)"),
+              "trimesh voxelized(pitch).fill()": ("tab:gray", "trimesh")}
     for mesh, marker in (("dragon_50k", "o"), ("armadillo_86k", "s")):
-        for method, color in (("conservative", "tab:blue"), ("paper", "tab:green")):
+        front_points = []
+        for method, (color, label) in styles.items():
             timing = {r["resolution"]: r for r in gpu["rows"] if r["mesh"] == mesh and r["method"] == method}
             acc = {r["resolution"]: r["accuracy"] for r in cpu["rows"]
                    if r["mesh"] == mesh and r["method"] == method and "accuracy" in r}
-            res = sorted(timing)
-            axes[0].plot([1.0 / n for n in res], [timing[n]["voxelize_s"] * 1e3 for n in res], marker + "-",
-                         color=color, label=f"{method}, {mesh}")
-            ares = sorted(acc)
-            gaps = [acc[n]["surface_samples_missed"] / 1e4 for n in ares]  # % of 10⁶ samples
-            axes[1].plot([1.0 / n for n in ares], gaps, marker + "-", color=color, label=f"{method}, {mesh}")
-    for ax in axes:
-        ax.axvline(1.0 / default_resolution, color="tab:red", ls=":", label=f"default: 1/{default_resolution} of the longest side")
-        ax.set_xscale("log")
-        ax.set_xlabel("voxel size / longest side of the mesh")
-    axes[0].set_yscale("log")
-    axes[0].set_ylabel(f"voxelize time [ms] ({gpu['card']})")
+            res = sorted(set(timing) & set(acc))
+            cost = [timing[n]["voxelize_s"] * 1e3 for n in res]
+            wrong = [100 * acc[n]["wrong_voxels"] / acc[n]["reference_inside"] for n in res]
+            leaks = method == "paper"
+            axes[0].plot(cost, wrong, marker + ("--" if leaks else "-"), color=color, mfc="none" if leaks else color,
+                         label=f"{label}, {mesh}" + (" (leaks)" if leaks else ""))
+            for n, x, y in zip(res, cost, wrong):
+                axes[0].annotate(f"{n}", (x, y), textcoords="offset points", xytext=(3, 3), fontsize=7)
+                if not leaks:
+                    front_points.append((x, y, n == default_resolution and method == "conservative"))
+            gaps = [acc[n].get("surface_samples_missed", 0) / 1e4 for n in res]  # % of 10⁶ samples
+            if method != "trimesh voxelized(pitch).fill()":
+                axes[1].plot([1.0 / n for n in res], gaps, marker + "-", color=color, label=f"{label}, {mesh}")
+        front = pareto([(x, y) for x, y, _ in front_points])
+        axes[0].plot([front_points[i][0] for i in front], [front_points[i][1] for i in front], "-", color="tab:orange",
+                     lw=3, alpha=0.4, label="Pareto front (gap-free)" if mesh == "dragon_50k" else None)
+        for x, y, default in front_points:
+            if default:
+                axes[0].plot(x, y, "*", ms=15, color="tab:red",
+                             label=f"default {default_resolution} along the longest side" if mesh == "dragon_50k" else None)
+    axes[0].set_xscale("log")
+    axes[0].set_xlabel(f"voxelize time [ms] ({gpu['card']}); labels: voxels along the longest side")
+    axes[0].set_ylabel("wrong voxels / true inside voxels [%]")
+    axes[0].set_title("voxel size: time against wrong voxels (ours: the boundary shell, by design)", fontsize=9)
+    axes[0].legend(fontsize=6)
+    axes[1].axvline(1.0 / default_resolution, color="tab:red", ls=":", label=f"default: 1/{default_resolution} of the longest side")
+    axes[1].set_xscale("log")
+    axes[1].set_xlabel("voxel size / longest side of the mesh")
     axes[1].set_ylabel("shell gaps: surface samples outside the boundary [%]")
-    axes[0].set_title("voxel size against time", fontsize=9)
-    axes[1].set_title("voxel size against accuracy (CPU run, 10⁶ surface samples)", fontsize=9)
+    axes[1].set_title("voxel size against shell gaps (CPU run, 10⁶ surface samples)", fontsize=9)
     axes[1].legend(fontsize=7)
     fig.tight_layout()
     fig.savefig(out, dpi=120)

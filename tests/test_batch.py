@@ -133,8 +133,10 @@ def test_interrupted_sweep_resumes(tmp_path, cluster):
     time.sleep(0.5)  # nothing may go on writing after the kill
     before = batch.statuses(sweep, out)
     assert [r and r["status"] for r in before] == ["done", "done", None], "killed in the third case"
-    interrupted = json.loads((out / "summary.json").read_text())
-    assert [r["status"] for r in interrupted["cases"]] == ["done", "done", "pending"]
+    # the summary is the client's and lags the markers by a case that ended in the moment of the kill (its worker
+    # wrote the marker and went on to the next case before the client heard of it); it never runs ahead of them
+    interrupted = [r["status"] for r in json.loads((out / "summary.json").read_text())["cases"]]
+    assert interrupted in (["done", "done", "pending"], ["done", "pending", "pending"]), interrupted
     marks = [(out / c.case_id / batch.MARKER).stat().st_mtime_ns for c in sweep.cases[:2]]
 
     listing = cli("batch", sweep_path, "-o", out, "--list", "--json")

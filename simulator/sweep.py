@@ -13,14 +13,13 @@ import itertools
 import json
 import math
 import re
-import tomllib
 import warnings
 from pathlib import Path
 
 import numpy as np
 
 from voxelizer.errors import InputFileError, SceneError
-from voxelizer.scene import Scene, load_scene, override_keys
+from voxelizer.scene import Scene, load_scene, override_keys, read_toml
 
 #: bump when the hashed content changes meaning: every case of every sweep then runs again
 HASH_VERSION = 1
@@ -154,23 +153,10 @@ def _values(name: str, spec, what: str) -> list:
     return list(spec)
 
 
-def _read(path: Path) -> tuple:
-    try:
-        text = path.read_text()
-    except FileNotFoundError:
-        raise InputFileError(f"{path}: no such sweep file") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InputFileError(f"{path}: cannot read: {exc}") from None
-    try:
-        return text, tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise SweepError(f"{path}: not valid TOML: {exc}") from None
-
-
 def load_sweep(path) -> Sweep:
     """Read a sweep file, check it, and resolve every case. Raises InputFileError or SweepError (exit code 6)."""
     path = Path(path)
-    text, raw = _read(path)
+    text, raw = read_toml(path, "sweep", SweepError)
     where = str(path)
     unknown = sorted(set(raw) - set(SECTIONS))
     if unknown:

@@ -135,6 +135,21 @@ def transform_matrix(scale, rotate_deg, translate) -> np.ndarray:
     return t @ r @ s
 
 
+def read_toml(path: Path, kind: str, invalid=SceneError) -> tuple:
+    """(text, parsed) of a TOML file. Raises InputFileError when it cannot be read, `invalid` when it is not TOML;
+    kind names the file in the message ("scene", "sweep")."""
+    try:
+        text = path.read_text()
+    except FileNotFoundError:
+        raise InputFileError(f"{path}: no such {kind} file") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise InputFileError(f"{path}: cannot read: {exc}") from None
+    try:
+        return text, tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise invalid(f"{path}: not valid TOML: {exc}") from None
+
+
 def load_scene(path, overrides: dict | None = None) -> Scene:
     """Read and validate a scene file. Raises InputFileError or SceneError.
 
@@ -143,16 +158,7 @@ def load_scene(path, overrides: dict | None = None) -> Scene:
     the file; the scene's `text` is then the whole resolved scene as TOML.
     """
     path = Path(path)
-    try:
-        text = path.read_text()
-    except FileNotFoundError:
-        raise InputFileError(f"{path}: no such scene file") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InputFileError(f"{path}: cannot read: {exc}") from None
-    try:
-        raw = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise SceneError(f"{path}: not valid TOML: {exc}") from None
+    text, raw = read_toml(path, "scene")
     if not overrides:
         return scene_from_dict(raw, path, text)
     scene = scene_from_dict(apply_overrides(raw, overrides, str(path)), path)

@@ -9,16 +9,8 @@ import warnings
 
 import click
 
+from voxelizer import quiet_warp  # noqa: F401  (re-exported for the command groups)
 from voxelizer.errors import EXIT_CODES, VoxsphError
-
-
-def quiet_warp() -> None:
-    """Warp prints its banner and module loads on stdout, which would spoil --json."""
-    import warp as wp
-
-    wp.config.quiet = True  # Warp < 1.19
-    if hasattr(wp, "LOG_WARNING"):
-        wp.config.log_level = wp.LOG_WARNING
 
 
 def exit_codes_epilog() -> str:
@@ -44,7 +36,8 @@ def user_errors():
 
 def _flush(caught) -> None:
     for w in caught:
-        if not issubclass(w.category, DeprecationWarning):
+        # ResourceWarnings are the libraries' housekeeping (a Dask socket closed late), not the user's business
+        if not issubclass(w.category, (DeprecationWarning, ResourceWarning)):
             click.echo(f"warning: {w.message}", err=True)
     caught.clear()
 

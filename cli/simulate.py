@@ -104,6 +104,10 @@ def batch_command(sweep_path, output, scheduler, workers, device, cache_dir, onl
     from simulator import batch
     from simulator.sweep import load_sweep
 
+    if scheduler and workers:
+        raise click.UsageError("--workers sizes the local pool; an existing cluster (--scheduler) has its own workers")
+    if only and scheduler:
+        raise click.UsageError("--case runs cases in this process, without Dask; leave out --scheduler")
     with user_errors():
         sweep = load_sweep(sweep_path)
         output = output or sweep.default_output()
@@ -217,7 +221,7 @@ def render_command(run_path, output, frame, frame_range, quantity, view, size, f
 @click.option("--frame", type=int, help="One frame (from 0; -1 is the last).")
 @click.option("--frames", "frame_range", metavar="A:B[:STEP]", help="Frames A to B (B excluded). Default: all.")
 @click.option("--format", "fmt", type=click.Choice(("ply", "vtk")),
-              help="ply: binary point cloud (splashsurf, MeshLab); vtk: legacy VTK polydata (ParaView). "
+              help="ply: binary point cloud (splashsurf, MeshLab); vtk: legacy VTK unstructured grid of vertices (ParaView). "
                    "Default: the pattern's suffix, else ply.")
 @click.option("--json", "as_json", is_flag=True, help="Print the files written as JSON on stdout.")
 def export_command(run_path, output, frame, frame_range, fmt, as_json):

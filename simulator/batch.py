@@ -23,7 +23,7 @@ import warnings
 from collections.abc import Callable
 from pathlib import Path
 
-from voxelizer import __version__, cache
+from voxelizer import __version__, cache, quiet_warp
 from voxelizer.errors import VoxsphError
 from voxelizer.fileformat import write_atomic
 
@@ -82,14 +82,10 @@ def run_case(case, output: Path, *, device=None, cache_directory=None, retry_fai
 
 
 def _execute(case, folder: Path, device, cache_directory) -> dict:
-    import warp as wp
-
     from .run import run_scene
 
     # a local pool's workers share the user's stdout: Warp's banner there would spoil `--json`
-    wp.config.quiet = True
-    if hasattr(wp, "LOG_WARNING"):
-        wp.config.log_level = wp.LOG_WARNING
+    quiet_warp()
     record = dict(_base_record(case), started_at=time.time())
     started = time.perf_counter()
     with warnings.catch_warnings(record=True) as caught, contextlib.redirect_stdout(sys.stderr):
@@ -158,10 +154,13 @@ def run_sweep(sweep: Sweep, output, *, scheduler=None, workers=None, device=None
 
     def ended(case, record):
         records[case.case_id] = record
-        # cases other processes finished meanwhile (job-array tasks sharing this output) join the summary too
-        for other, found in zip(sweep.cases, statuses(sweep, output)):
-            if other.case_id not in records and finished(found, retry_failed):
-                records[other.case_id] = dict(found, reused=True)
+        # cases other processes finished meanwhile (job-array tasks sharing this output) join the summary too;
+        # only the markers not yet known are read, not all of them each time
+        for other in sweep.cases:
+            if other.case_id not in records:
+                found = read_marker(output / other.case_id)
+                if finished(found, retry_failed):
+                    records[other.case_id] = dict(found, reused=True)
         summary.write(sweep, output, _rows(sweep, output, records))
         on_record(record, len(records), total)
 
@@ -177,13 +176,15 @@ def run_sweep(sweep: Sweep, output, *, scheduler=None, workers=None, device=None
             _dispatch(client, pending, output, task_device, options, ended)
     rows = _rows(sweep, output, records)
     csv_path, json_path = summary.write(sweep, output, rows)
-    failed = [records[r["case"]] for r in rows if r["status"] == "failed"]
+    # a job-array task answers for its own cases only, not for failures other tasks recorded
+    mine = {case.case_id for case in selected}
+    failed = [records[r["case"]] for r in rows if r["status"] == "failed" and r["case"] in mine]
     exit_code = (failed[0].get("exit_code") or 1) if failed else 0
     return SweepResult(rows, summary.counts(rows), csv_path, json_path, exit_code, time.perf_counter() - started)
 
 
 def _dispatch(client, pending, output, device, options, ended) -> None:
-    from distributed import as_completed
+    from distributed import KilledWorker, as_completed
 
     # one task per case; Dask runs them in submission order as workers free up, and re-runs a task whose worker
     # died on another worker (distributed.scheduler.allowed-failures) before giving up on it
@@ -193,13 +194,25 @@ def _dispatch(client, pending, output, device, options, ended) -> None:
         case = futures[future]
         try:
             record = future.result()
-        except Exception as exc:  # noqa: BLE001  KilledWorker and other losses: the task itself never raises
-            record = lost_record(case, exc)
-            with cache.build_lock(output / LOCKS, case.case_id):
-                (output / case.case_id).mkdir(parents=True, exist_ok=True)
-                write_atomic(output / case.case_id / MARKER, (json.dumps(record, indent=2) + "\n").encode())
-            record = dict(record, reused=False)
+        except KilledWorker as exc:  # its workers died (out of memory, killed) more often than Dask retries
+            record = _record_lost(case, output, exc)
+        except Exception as exc:  # noqa: BLE001  the task itself never raises: the cluster is gone
+            # cancelled futures (a lost scheduler) say nothing about the cases: they stay pending for a re-run
+            raise pool.PoolError(f"the Dask cluster stopped answering ({type(exc).__name__}: {exc}); finished "
+                                 "cases are kept, run the sweep again for the rest") from None
         ended(case, record)
+
+
+def _record_lost(case, output: Path, exc: BaseException) -> dict:
+    """Mark a case whose workers died as failed, unless a worker still finished it meanwhile."""
+    with cache.build_lock(output / LOCKS, case.case_id):
+        record = read_marker(output / case.case_id)
+        if record is not None:
+            return dict(record, reused=False)
+        record = lost_record(case, exc)
+        (output / case.case_id).mkdir(parents=True, exist_ok=True)
+        write_atomic(output / case.case_id / MARKER, (json.dumps(record, indent=2) + "\n").encode())
+    return dict(record, reused=False)
 
 
 def _rows(sweep, output, records) -> list:

@@ -31,6 +31,8 @@ def ply_bytes(frame: dict, comment: str = "") -> bytes:
         record["v" + axis] = frame["velocity"][:, a]
     record["density"] = frame["density"]
     record["speed"] = np.linalg.norm(frame["velocity"], axis=1)
+    # the header is ASCII, one item a line: a scene name with other characters or a newline must not break it
+    comment = " ".join(comment.encode("ascii", "replace").decode().split())
     header = ["ply", "format binary_little_endian 1.0"] + ([f"comment {comment}"] if comment else [])
     header += [f"element vertex {n}"] + [f"property float {name}" for name in _PLY_FIELDS] + ["end_header", ""]
     return "\n".join(header).encode("ascii") + record.tobytes()
@@ -72,11 +74,14 @@ def output_paths(output, run_path: Path, indices: list, fmt: str | None) -> tupl
         if len(set(paths)) != len(paths):
             raise OptionError(f"-o {text}: the pattern gives every frame the same name; put {{frame}} in it")
     else:
+        suffix = Path(text).suffix.lower().lstrip(".")
+        if suffix in FORMATS:
+            if len(indices) > 1:
+                raise OptionError(f"-o {text}: {len(indices)} frames need a folder or a pattern with {{frame}}")
+            if fmt is not None and fmt != suffix:
+                raise OptionError(f"-o {text}: the file ends in .{suffix} but the format is {fmt}")
+            return [Path(text)], suffix
         fmt = fmt or "ply"
-        if Path(text).suffix.lower().lstrip(".") in FORMATS and len(indices) > 1:
-            raise OptionError(f"-o {text}: {len(indices)} frames need a folder or a pattern with {{frame}}")
-        if Path(text).suffix.lower().lstrip(".") in FORMATS:
-            return [Path(text)], Path(text).suffix.lower().lstrip(".")
         paths = [Path(text) / f"{Path(run_path).stem}_{i:04d}.{fmt}" for i in indices]
     if fmt not in FORMATS:
         raise OptionError(f"format {fmt!r}: expected one of {', '.join(FORMATS)}")

@@ -106,6 +106,8 @@ def open_client(scheduler: str | None = None, slots: list | None = None):
             "memory_limit": 0, "silence_logs": logging.WARNING}}
         for slot in slots
     }
-    spec = {"cls": Scheduler, "options": {"host": "127.0.0.1", "dashboard": False, "dashboard_address": None}}
+    spec = {"cls": Scheduler, "options": {"host": "127.0.0.1", "dashboard": False,
+                                         # any free port: a busy 8787 would warn on every run
+                                         "dashboard_address": "127.0.0.1:0"}}
     with SpecCluster(workers=workers, scheduler=spec, silence_logs=logging.WARNING) as cluster, Client(cluster) as client:
         yield client

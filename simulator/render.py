@@ -181,6 +181,8 @@ def render(path, output=None, *, frame=None, frames=None, quantity="speed", view
     movie = output is not None and Path(output).suffix.lower() in (".gif", ".mp4")
     indices = select_frames(frame, frames, run.frames, default="all" if movie else "last")
     output = Path(output) if output else Path(f"{Path(path).stem}{'.png' if len(indices) == 1 else '.gif'}")
+    if output.suffix.lower() == ".mp4" and any(side % 2 for side in size):  # before drawing a movie, not after
+        raise OptionError(f"{output}: MP4 (H.264) needs an even width and height, not {size[0]}x{size[1]}")
     if picture.check_image_output(output) == ".png" and len(indices) > 1:
         raise OptionError(f"{output}: a PNG holds one frame, {len(indices)} were asked; write .gif or .mp4")
     grid, voxel_file, note = find_voxel_file(run, cache_directory)

@@ -29,7 +29,7 @@ class WallSamples:
         slot = wp.empty(voxels, dtype=wp.int32, device=device)
         wp.launch(wk.mark_wall_samples, dim=voxels, device=device, inputs=[field, pad, h], outputs=[is_sample])
         wp.utils.array_scan(is_sample, slot, inclusive=False)
-        self.count = int(slot.numpy()[-1] + is_sample.numpy()[-1])  # one read, at setup
+        self.count = int(slot[-1:].numpy()[0] + is_sample[-1:].numpy()[0])  # two values read back, at setup
         unsorted = wp.empty(self.count, dtype=wp.vec3, device=device)
         wp.launch(wk.gather_wall_samples, dim=voxels, device=device, inputs=[field, pad, is_sample, slot],
                   outputs=[unsorted])

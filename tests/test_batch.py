@@ -308,3 +308,21 @@ def test_results_do_not_depend_on_how_many_workers_ran_them(tmp_path, cluster):
             for name in ("position", "velocity", "density"):
                 x, y = a[f"particles/fluid/{name}/value"][:], b[f"particles/fluid/{name}/value"][:]
                 assert x.shape == y.shape and (x == y).all(), f"{case.case_id} {name} differs"
+
+
+def test_a_job_array_task_answers_for_its_own_cases_only(tmp_path):
+    """Case 1 diverges (exit 8); the task that runs case 0 afterwards must exit 0, or Slurm marks it failed."""
+    sweep = write_sweep(tmp_path / "s.toml", {"time.dt": "[1e-3, 0.01]"})
+    common = ["-o", tmp_path / "runs", "--device", "cpu", "--cache-dir", tmp_path / "c"]
+    assert cli("batch", sweep, "--case", 1, *common).exit_code == 8
+    mine = cli("batch", sweep, "--case", 0, *common)
+    assert mine.exit_code == 0, mine.output
+    assert cli("batch", sweep, *common).exit_code == 8  # the whole sweep still reports the failure
+
+
+def test_options_that_would_be_ignored_are_refused(tmp_path):
+    sweep = write_sweep(tmp_path / "s.toml", {"physics.viscosity": "[1e-3]"})
+    both = cli("batch", sweep, "--scheduler", "tcp://127.0.0.1:1", "--workers", 2)
+    assert both.exit_code == 2 and "--workers sizes the local pool" in both.output
+    case = cli("batch", sweep, "--scheduler", "tcp://127.0.0.1:1", "--case", 0)
+    assert case.exit_code == 2 and "without Dask; leave out --scheduler" in case.output

@@ -208,6 +208,8 @@ def test_colour_values(run_file):
     ("render", "run", ["-o", "{tmp}/out.jpg"], 2, "allowed: .png, .gif, .mp4"),
     ("export", "run", ["--format", "vtk", "-o", "{tmp}/f_{frame}.ply"], 2, "the format is vtk"),
     ("export", "run", ["-o", "{tmp}/one.ply"], 2, "need a folder or a pattern"),
+    ("export", "run", ["--frame", "0", "--format", "vtk", "-o", "{tmp}/one.ply"], 2, "ends in .ply but the format is vtk"),
+    ("render", "run", ["--size", "641x480", "-o", "{tmp}/m.mp4"], 2, "needs an even width and height"),
     ("export", "missing", ["-o", "{tmp}/out"], 3, "no such file"),
 ])
 def test_bad_input_is_one_clear_line_and_writes_nothing(run_file, tmp_path, command, source, args, code, message):
@@ -226,3 +228,13 @@ def test_bad_input_is_one_clear_line_and_writes_nothing(run_file, tmp_path, comm
     assert result.exit_code == code, result.output
     assert message in result.output and "Traceback" not in result.output
     assert set(tmp_path.iterdir()) == before, "no file, partial or whole, is left"
+
+
+def test_ply_header_stays_ascii_and_one_line_per_item():
+    from simulator.export import ply_bytes
+
+    frame = {"position": np.zeros((2, 3), np.float32), "velocity": np.zeros((2, 3), np.float32),
+             "density": np.full(2, 1000.0, np.float32)}
+    data = ply_bytes(frame, comment="Tänk\nzwei")
+    header = data[:data.index(b"end_header")].decode("ascii").splitlines()
+    assert header[2] == "comment T?nk zwei" and header[3] == "element vertex 2"

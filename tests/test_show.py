@@ -100,6 +100,8 @@ def test_a_scene_outlines_its_placed_objects(tmp_path):
     ("size", ["--size", "10x10"], 2, "64-8192 pixels"),
     ("slice", ["--slice", "99"], 2, "24 voxels along z"),
     ("slice", ["--slice", "1.5"], 2, "fraction must lie in 0.0-1.0"),
+    ("slice", ["--slice", "inf"], 2, "expected a voxel index 0-23 or a fraction"),
+    ("mesh", ["--mesh", "{scenes}/tank_at_rest.toml"], 2, "the scene has no [[object]] to outline"),
     ("output", ["-o", "{tmp}/show.jpg"], 2, "allowed: .png"),
     ("mesh", ["--mesh", "{tmp}/absent.obj"], 3, "no such file"),
 ])
@@ -110,7 +112,7 @@ def test_bad_input_is_one_clear_line_and_writes_nothing(hollow, tmp_path, case, 
     elif case == "not a vox":
         source = tmp_path / "text.vox"
         source.write_text("hello, not voxels\n" * 10)
-    args = [a.replace("{tmp}", str(tmp_path)) for a in args]
+    args = [a.replace("{tmp}", str(tmp_path)).replace("{scenes}", str(SCENES)) for a in args]
     out = tmp_path / "show.png"
     result = run("show", source, *(args if "-o" in args else ["-o", out, *args]))
     assert result.exit_code == code, result.output

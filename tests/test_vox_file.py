@@ -73,17 +73,12 @@ def test_save_leaves_no_partial_file_on_failure(tmp_path, monkeypatch):
     assert list(tmp_path.iterdir()) == []
 
 
-def test_atomic_writes_get_the_mode_a_plain_open_would(tmp_path):
-    """Temporary files are 0o600; the renamed result must follow the umask like any other file (a shared cache)."""
-    import os
+def test_atomic_writes_get_the_mode_a_plain_open_would(tmp_path, monkeypatch):
+    """Temporary files are 0o600; the renamed result must follow the umask like any other file (a shared cache).
+    The umask is read once at import (reading it means setting it), so the test sets what was read."""
     import stat
 
-    old = os.umask(0o022)
-    try:
-        fileformat.write_atomic(tmp_path / "a.bin", b"x")
-        assert stat.S_IMODE((tmp_path / "a.bin").stat().st_mode) == 0o644
-        os.umask(0o027)
-        fileformat.write_atomic(tmp_path / "b.bin", b"x")
-        assert stat.S_IMODE((tmp_path / "b.bin").stat().st_mode) == 0o640
-    finally:
-        os.umask(old)
+    for umask, mode in ((0o022, 0o644), (0o027, 0o640)):
+        monkeypatch.setattr(fileformat, "_UMASK", umask)
+        fileformat.write_atomic(tmp_path / f"{umask:o}.bin", b"x")
+        assert stat.S_IMODE((tmp_path / f"{umask:o}.bin").stat().st_mode) == mode

@@ -9,4 +9,13 @@ __version__ = "0.1.0"
 from .fileformat import load, save  # noqa: E402
 from .grid import GridSpec, VoxelGrid  # noqa: E402
 
-__all__ = ["GridSpec", "VoxelGrid", "load", "save", "__version__"]
+__all__ = ["GridSpec", "VoxelGrid", "load", "quiet_warp", "save", "__version__"]
+
+
+def quiet_warp() -> None:
+    """Warp prints its banner and module loads on stdout, which would spoil --json (and a pool's shared stdout)."""
+    import warp as wp
+
+    wp.config.quiet = True  # Warp < 1.19
+    if hasattr(wp, "LOG_WARNING"):
+        wp.config.log_level = wp.LOG_WARNING

@@ -134,12 +134,19 @@ def read_header(path) -> dict:
     return json.loads(data[_PREFIX.size:_PREFIX.size + header_len])
 
 
-def default_file_mode() -> int:
-    """The mode a plain open() would give a new file (0o666 less the umask): mkstemp's 0o600 would hide results
-    from the user's group and from other accounts reading a shared cache."""
-    umask = os.umask(0)
+def _umask() -> int:
+    umask = os.umask(0)  # the only way to read it is to set it: once, at import, before any thread writes files
     os.umask(umask)
-    return 0o666 & ~umask
+    return umask
+
+
+_UMASK = _umask()
+
+
+def default_file_mode() -> int:
+    """The mode a plain open() would give a new file (0o666 less the umask, as at import): mkstemp's 0o600 would
+    hide results from the user's group and from other accounts reading a shared cache."""
+    return 0o666 & ~_UMASK
 
 
 def write_atomic(path: Path, data: bytes) -> None:
@@ -147,8 +154,8 @@ def write_atomic(path: Path, data: bytes) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     try:
-        os.chmod(tmp, default_file_mode())
         with os.fdopen(fd, "wb") as handle:
+            os.fchmod(handle.fileno(), default_file_mode())
             handle.write(data)
             handle.flush()
             os.fsync(handle.fileno())

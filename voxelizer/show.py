@@ -26,7 +26,7 @@ OUTLINE_COLOUR = "#e31a1c"
 FREE_CONNECTIVITY = np.ones((3, 3, 3), bool)
 
 
-def enclosed_free_regions(grid: VoxelGrid) -> tuple[np.ndarray, list[int]]:
+def enclosed_free_regions(grid: VoxelGrid, solid: np.ndarray | None = None) -> tuple[np.ndarray, list[int]]:
     """Label free voxels not 26-connected to the grid's border.
 
     Returns labels, int32 (nx, ny, nz): 0 outside any enclosed region, 1..n per region, largest first; and the
@@ -34,7 +34,7 @@ def enclosed_free_regions(grid: VoxelGrid) -> tuple[np.ndarray, list[int]]:
     """
     from scipy import ndimage
 
-    free = ~grid.solid()
+    free = ~(grid.solid() if solid is None else solid)
     labels, count = ndimage.label(free, structure=FREE_CONNECTIVITY)
     border = np.zeros(free.shape, bool)
     border[[0, -1], :, :] = border[:, [0, -1], :] = border[:, :, [0, -1]] = True
@@ -54,7 +54,7 @@ def slice_index(text: str | None, n: int, axis: int) -> int:
     try:
         index = int(text) if text.strip().lstrip("-").isdigit() else round(float(text) * (n - 1))
         fraction = "." in text or "e" in text.lower()
-    except ValueError:
+    except (ValueError, OverflowError):  # "abc", or "inf" (no voxel index)
         raise OptionError(f"--slice {text!r}: expected a voxel index 0-{n - 1} or a fraction 0.0-1.0") from None
     if fraction and not 0.0 <= float(text) <= 1.0:
         raise OptionError(f"--slice {text}: a fraction must lie in 0.0-1.0")
@@ -73,7 +73,10 @@ def outline_mesh(path):
     path = Path(path)
     if path.suffix.lower() == ".toml":
         meshes = [read_mesh(o.mesh).apply_transform(np.asarray(o.transform)) for o in load_scene(path).objects]
-        return trimesh.util.concatenate(meshes) if meshes else None
+        if not meshes:
+            raise OptionError(f"--mesh {path}: the scene has no [[object]] to outline; give a mesh file or a scene "
+                              "with objects")
+        return trimesh.util.concatenate(meshes)
     return read_mesh(path)
 
 
@@ -102,11 +105,12 @@ def _label_axes(ax, axis: int, title: str) -> None:
     ax.tick_params(labelsize=7)
 
 
-def draw(grid: VoxelGrid, labels: np.ndarray, summary: dict, *, axis: int, index: int, size, segments=None):
-    """The picture's pixels, uint8 (H, W, 3): projections along x, y, z; the slice; the enclosed regions; counts."""
+def draw(grid: VoxelGrid, solid: np.ndarray, labels: np.ndarray, summary: dict, *, axis: int, index: int, size,
+         segments=None):
+    """The picture's pixels, uint8 (H, W, 3): projections along x, y, z; the slice; the enclosed regions; counts.
+    solid: grid.solid(), computed once by the caller (a whole-volume pass)."""
     fig = picture.figure(size)
     panels = fig.subplots(2, 3)
-    solid = grid.solid()
     for a in range(3):
         ax = panels[0, a]
         image = ax.imshow(picture.to_plane(solid, a).sum(axis=0), origin="lower", extent=_extent(grid, a),
@@ -176,9 +180,10 @@ def show(path, output, *, mesh=None, axis="z", slice_at=None, size=DEFAULT_SIZE)
     axis_index = picture.parse_axis(axis)
     grid = fileformat.load(path)
     index = slice_index(slice_at, grid.shape[axis_index], axis_index)
-    labels, regions = enclosed_free_regions(grid)
+    solid_mask = grid.solid()
+    labels, regions = enclosed_free_regions(grid, solid_mask)
     segments = mesh_section(outline_mesh(mesh), grid, axis_index, index) if mesh else None
-    solid = int(np.count_nonzero(grid.solid()))
+    solid = int(np.count_nonzero(solid_mask))
     summary = {
         "path": str(path), "output": str(output), "size": list(size), "shape": list(grid.shape),
         "origin": list(grid.origin), "voxel_size": grid.voxel_size, "method": grid.meta.get("method"),
@@ -191,7 +196,7 @@ def show(path, output, *, mesh=None, axis="z", slice_at=None, size=DEFAULT_SIZE)
         "mesh": str(mesh) if mesh else None,
         "mesh_section_segments": 0 if segments is None else int(len(segments)),
     }
-    image = draw(grid, labels, summary, axis=axis_index, index=index, size=size, segments=segments)
+    image = draw(grid, solid_mask, labels, summary, axis=axis_index, index=index, size=size, segments=segments)
     summary["file_bytes"] = picture.write_images(output, [image])
     summary["wall_s"] = round(time.perf_counter() - started, 4)
     return summary

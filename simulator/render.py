@@ -194,9 +194,9 @@ def render(path, output=None, *, frame=None, frames=None, quantity="speed", view
     renderer = FrameRenderer(run, quantity=quantity, view=view, size=size, scale=scale, grid=grid, note=note,
                              box=box[:2])
     drawn = time.perf_counter()
-    images = [renderer.draw(first if i == indices[0] else run.frame(i)) for i in indices]
-    per_frame = (time.perf_counter() - drawn) / len(images)
+    images = (renderer.draw(first if i == indices[0] else run.frame(i)) for i in indices)  # drawn as written
     file_bytes = picture.write_images(output, images, fps=fps)
+    per_frame = (time.perf_counter() - drawn) / len(indices)  # drawing and encoding
     return {
         "run": str(path), "output": str(output), "frames": indices, "times": [float(run.times[i]) for i in indices],
         "particles": run.particles, "size": list(size), "view": view, "color": quantity,

@@ -83,31 +83,35 @@ def mp4_available() -> bool:
     return importlib.util.find_spec("imageio_ffmpeg") is not None
 
 
-def write_images(path: Path, images: list, fps: float = 10.0) -> int:
-    """Write one PNG, or a GIF / MP4 of `images` (uint8 (H, W, 3) each), atomically. Returns bytes written."""
+def write_images(path: Path, images, fps: float = 10.0) -> int:
+    """Write one PNG, or a GIF / MP4 of `images` (uint8 (H, W, 3) each; any iterable: a movie's frames are written
+    as they come, never all held at once), atomically. Returns bytes written."""
     import imageio.v2 as imageio
 
     path = Path(path)
     suffix = check_image_output(path)
-    if suffix == ".png" and len(images) != 1:
-        raise OptionError(f"{path}: a PNG holds one frame, {len(images)} were asked; write .gif or .mp4")
-    if suffix == ".mp4" and any(side % 2 for side in images[0].shape[:2]):
+    images = iter(images)
+    first = next(images)
+    if suffix == ".mp4" and any(side % 2 for side in first.shape[:2]):
         raise OptionError(f"{path}: MP4 (H.264) needs an even width and height, not "
-                          f"{images[0].shape[1]}x{images[0].shape[0]}")
+                          f"{first.shape[1]}x{first.shape[0]}")
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=suffix, dir=path.parent)
     os.close(fd)
     try:
         os.chmod(tmp, default_file_mode())
         if suffix == ".png":
-            imageio.imwrite(tmp, images[0], format="PNG")
-        elif suffix == ".gif":
-            # loop=0: play forever; duration is per frame in ms (Pillow's GIF writer)
-            imageio.mimwrite(tmp, images, format="GIF", duration=1000.0 / fps, loop=0)
+            if next(images, None) is not None:
+                raise OptionError(f"{path}: a PNG holds one frame; write .gif or .mp4 for several")
+            imageio.imwrite(tmp, first, format="PNG")
         else:
-            # macro_block_size=2: keep the asked size (the default 16 would rescale it)
-            imageio.mimwrite(tmp, images, format="FFMPEG", fps=fps, macro_block_size=2, codec="libx264",
-                             pixelformat="yuv420p")
+            options = (  # GIF: loop forever, duration per frame in ms (Pillow); MP4: keep the asked size
+                {"format": "GIF", "duration": 1000.0 / fps, "loop": 0} if suffix == ".gif" else
+                {"format": "FFMPEG", "fps": fps, "macro_block_size": 2, "codec": "libx264", "pixelformat": "yuv420p"})
+            with imageio.get_writer(tmp, mode="I", **options) as writer:
+                writer.append_data(first)
+                for image in images:
+                    writer.append_data(image)
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)

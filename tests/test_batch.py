@@ -326,3 +326,15 @@ def test_options_that_would_be_ignored_are_refused(tmp_path):
     assert both.exit_code == 2 and "--workers sizes the local pool" in both.output
     case = cli("batch", sweep, "--scheduler", "tcp://127.0.0.1:1", "--case", 0)
     assert case.exit_code == 2 and "without Dask; leave out --scheduler" in case.output
+
+
+def test_a_lost_case_never_overwrites_a_finished_marker(tmp_path):
+    """A task reported lost (KilledWorker) may still have been finished by a worker meanwhile: its marker stays."""
+    sweep = load_sweep(write_sweep(tmp_path / "s.toml", {"physics.viscosity": "[1e-3, 1e-2]"}))
+    out = tmp_path / "runs"
+    batch.run_sweep(sweep, out, only=[0], device="cpu", cache_directory=tmp_path / "c")
+    kept = batch._record_lost(sweep.cases[0], out, RuntimeError("worker died"))
+    assert kept["status"] == "done" and batch.read_marker(out / sweep.cases[0].case_id)["status"] == "done"
+    lost = batch._record_lost(sweep.cases[1], out, RuntimeError("worker died"))
+    assert lost["status"] == "failed" and "worker was lost" in lost["error"]
+    assert batch.read_marker(out / sweep.cases[1].case_id)["status"] == "failed"

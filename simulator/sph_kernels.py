@@ -220,13 +220,11 @@ def wall_acceleration(xi: wp.vec3, vi: wp.vec3, pi: float, rhoi: float, wall_x: 
     return pressure * (c.boundary_mass * c.pressure_scale / rhoi) + viscous * c.boundary_mass
 
 
-@wp.kernel
-def compute_density_linked(x: wp.array(dtype=wp.vec3), head: wp.array(dtype=wp.int32),
-                           next_in_cell: wp.array(dtype=wp.int32), g: CellGrid, c: Constants,
-                           wall_x: wp.array(dtype=wp.vec3), wall_start: wp.array(dtype=wp.int32),
-                           wall_end: wp.array(dtype=wp.int32), rho: wp.array(dtype=float)):
-    i = wp.tid()
-    xi = x[i]
+@wp.func
+def linked_density_sum(xi: wp.vec3, x: wp.array(dtype=wp.vec3), head: wp.array(dtype=wp.int32),
+                       next_in_cell: wp.array(dtype=wp.int32), g: CellGrid, c: Constants) -> float:
+    """Σ W(|x_i − x_j|) over the fluid within h, walking the paper's per-cell linked lists (for a fluid particle
+    or a wall sample; points outside the domain fall in its edge cells, still within the stencil's reach)."""
     ci = cell_of(xi, g)
     total = float(0.0)
     for dx in range(-CELL_REACH, CELL_REACH + 1):
@@ -238,7 +236,18 @@ def compute_density_linked(x: wp.array(dtype=wp.vec3), head: wp.array(dtype=wp.i
                     while j >= 0:
                         total += w_density(wp.length_sq(xi - x[j]), c)
                         j = next_in_cell[j]
-    rho[i] = c.mass * total + wall_density(xi, wall_x, wall_start, wall_end, g, c)
+    return total
+
+
+@wp.kernel
+def compute_density_linked(x: wp.array(dtype=wp.vec3), head: wp.array(dtype=wp.int32),
+                           next_in_cell: wp.array(dtype=wp.int32), g: CellGrid, c: Constants,
+                           wall_x: wp.array(dtype=wp.vec3), wall_start: wp.array(dtype=wp.int32),
+                           wall_end: wp.array(dtype=wp.int32), rho: wp.array(dtype=float)):
+    i = wp.tid()
+    xi = x[i]
+    rho[i] = c.mass * linked_density_sum(xi, x, head, next_in_cell, g, c) + \
+        wall_density(xi, wall_x, wall_start, wall_end, g, c)
 
 
 @wp.kernel

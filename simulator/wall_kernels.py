@@ -10,7 +10,7 @@ walls being solid), then `compute_wall_static_density` sums their solid neighbou
 import warp as wp
 
 from .collision_kernels import VoxelField, is_solid
-from .sph_kernels import CELL_REACH, CellGrid, Constants, cell_index, cell_of, sorted_density_sum, w_density
+from .sph_kernels import CellGrid, Constants, linked_density_sum, sorted_density_sum, w_density
 
 
 @wp.func
@@ -93,19 +93,7 @@ def compute_wall_density_linked(wall_x: wp.array(dtype=wp.vec3), rho_static: wp.
                                 wall_rho: wp.array(dtype=float)):
     """ρ_b = static part + Σ_j m W(|x_b − x_j|) over the fluid in the per-cell linked lists."""
     b = wp.tid()
-    xb = wall_x[b]
-    cb = cell_of(xb, g)  # samples outside the domain fall in its edge cells: still within the stencil's reach
-    total = float(0.0)
-    for dx in range(-CELL_REACH, CELL_REACH + 1):
-        for dy in range(-CELL_REACH, CELL_REACH + 1):
-            for dz in range(-CELL_REACH, CELL_REACH + 1):
-                cj = wp.vec3i(cb[0] + dx, cb[1] + dy, cb[2] + dz)
-                if cj[0] >= 0 and cj[0] < g.dims[0] and cj[1] >= 0 and cj[1] < g.dims[1] and cj[2] >= 0 and cj[2] < g.dims[2]:
-                    j = head[cell_index(cj, g)]
-                    while j >= 0:
-                        total += w_density(wp.length_sq(xb - x[j]), c)
-                        j = next_in_cell[j]
-    wall_rho[b] = rho_static[b] + c.mass * total
+    wall_rho[b] = rho_static[b] + c.mass * linked_density_sum(wall_x[b], x, head, next_in_cell, g, c)
 
 
 @wp.kernel

@@ -155,8 +155,9 @@ class FrameRenderer:
 def colour_scale(run, indices, quantity) -> tuple[float, float]:
     """One scale for every frame drawn: speed from 0, density error symmetric about 0."""
     extreme = 0.0
-    for index in indices:
-        values = colour_values(run.frame(index), quantity, run.rest_density())
+    field = "velocity" if quantity == "speed" else "density"
+    for index in indices:  # only the coloured field: a movie's positions are read once, when drawn
+        values = colour_values(run.frame(index, (field,)), quantity, run.rest_density())
         finite = values[np.isfinite(values)]
         extreme = max(extreme, float(np.abs(finite).max()) if len(finite) else 0.0)
     extreme = extreme or 1.0  # a run at rest still gets a readable colour bar

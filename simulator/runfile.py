@@ -49,12 +49,13 @@ class Run:
         except tomllib.TOMLDecodeError:
             return {}
 
-    def frame(self, index: int) -> dict:
-        """Frame `index`: position, velocity (N, 3) [m, m/s], density (N,) [kg/m³], float32; time [s]."""
+    def frame(self, index: int, fields=("position", "velocity", "density")) -> dict:
+        """Frame `index`: position, velocity (N, 3) [m, m/s], density (N,) [kg/m³], float32 (those of `fields`);
+        time [s]."""
         with h5py.File(self.path, "r", locking=False) as f:
             group = f["particles/fluid"]
-            return {"position": group["position/value"][index], "velocity": group["velocity/value"][index],
-                    "density": group["density/value"][index], "time": float(self.times[index]), "index": index}
+            return {**{name: group[f"{name}/value"][index] for name in fields}, "time": float(self.times[index]),
+                    "index": index}
 
     def rest_density(self) -> float:
         return float(self.attributes.get("parameters", {}).get("rest_density", 1000.0))

@@ -55,6 +55,7 @@ def make_constants(p: SimParams, voxel_size: float) -> sk.Constants:
     c.av_h = 0.5 * p.h  # the smoothing length of the usual kernels is half of Müller's support radius
     c.muller = 1 if p.formulation == "muller" else 0
     c.pressure_scale = p.gradient_scale
+    c.calibrate = 1 if p.formulation == "consistent" else 0
     return c
 
 
@@ -100,6 +101,9 @@ class Solver:
         self.v = [wp.array(v, dtype=wp.vec3, device=dev), wp.empty(self.n, dtype=wp.vec3, device=dev)]
         self.ids = [wp.array(np.arange(self.n, dtype=np.int32), device=dev), wp.empty(self.n, dtype=wp.int32, device=dev)]
         self.rho = wp.zeros(self.n, dtype=float, device=dev)
+        self.trace = wp.zeros(self.n, dtype=float, device=dev)
+        self.trace_totals = wp.zeros(2, dtype=float, device=dev)
+        self.pressure_scale = wp.array([params.gradient_scale], dtype=float, device=dev)
         self.acc = wp.zeros(self.n, dtype=wp.vec3, device=dev)
         self.contacts = wp.zeros(1, dtype=wp.int32, device=dev)
         self.diag_float = wp.zeros(3, dtype=float, device=dev)
@@ -120,7 +124,12 @@ class Solver:
         lists = self.neighbors.arrays()
         density = sk.compute_density_linked if self.neighbors.name == "linked" else sk.compute_density_sorted
         wp.launch(density, dim=self.n, device=self.device,
-                  inputs=[self.x[a], *lists, self.cells, self.constants, *self.wall.ranges()], outputs=[self.rho])
+                  inputs=[self.x[a], *lists, self.cells, self.constants, *self.wall.ranges()],
+                  outputs=[self.rho, self.trace])
+        wp.launch(sk.sum_full_support_trace, dim=(self.n + sk.TRACE_CHUNK - 1) // sk.TRACE_CHUNK,
+                  device=self.device, inputs=[self.trace, self.n], outputs=[self.trace_totals])
+        wp.launch(sk.calibrate_gradient, dim=1, device=self.device, inputs=[self.constants],
+                  outputs=[self.trace_totals, self.pressure_scale])
         self.wall.update(self.x[a], self.neighbors)
         return a
 
@@ -136,7 +145,8 @@ class Solver:
         lists = self.neighbors.arrays()
         accel = sk.compute_acceleration_linked if self.neighbors.name == "linked" else sk.compute_acceleration_sorted
         wp.launch(accel, dim=n, device=dev, inputs=[self.x[a], self.v[a], self.rho, *lists, g, c,
-                                                    *self.wall.with_density()], outputs=[self.acc])
+                                                    *self.wall.with_density(), self.pressure_scale],
+                  outputs=[self.acc])
         wp.launch(sk.kick_drift, dim=n, device=dev, inputs=[self.x[a], self.v[a], self.acc, dt],
                   outputs=[self.x[b], self.v[b]])
         if self.collision == "swept":

@@ -193,3 +193,28 @@ def test_wall_does_no_net_work_and_holds_the_fluid_off_it():
         assert energy() == pytest.approx(start, rel=0.01)
         assert solver.diagnostics()["wall_contacts"] == 0
     assert lowest > 0.25 * s, f"a particle came within {lowest:.4f} m of the floor"
+
+
+@pytest.mark.parametrize("method", ["sorted", "linked"])
+def test_gradient_calibration_reproduces_the_lattice_value_and_skips_the_surface(method):
+    """A block of lattice in free space: the particles at least h inside it have a full support and measure the
+    lattice's own correction; the outer layer, whose support the block's faces cut, is left out."""
+    s, h, rho0 = 0.02, 0.04, 1000.0
+    m = lattice_mass(s, h, rho0)
+    scale = gradient_scale(s, h, m, rho0)
+    p = SimParams(spacing=s, h=h, mass=m, rest_density=rho0, stiffness=100.0, sound_speed=10.0, viscosity=0.0,
+                  gravity=(0.0, 0.0, 0.0), dt=1e-4, dt_limit=1e-4, fixed_dt=True, frame_dt=0.01, end_time=1.0,
+                  column_height=0.1, cfl=0.4, artificial_viscosity=0.0, formulation="consistent",
+                  gradient_scale=1.0)  # a wrong start value: the measured one must replace it
+    x = lattice((0.1, 0.1, 0.1), (0.26, 0.26, 0.26), s)  # 8³ particles, far from the walls
+    free = np.zeros(18 * 18 * 3, np.uint8)
+    solver = Solver(p, x, np.zeros_like(x), free, (18, 18, 18), (0, 0, 0), s, (np.zeros(3), np.full(3, 0.36)),
+                    neighbors=method, device="cpu")
+    measured = float(solver.pressure_scale.numpy()[0])
+    assert measured == pytest.approx(scale, rel=1e-4), f"calibrated {measured}, lattice value {scale}"
+    order = solver.ids[0].numpy() if solver.neighbors.reorders else np.arange(solver.n)
+    trace = np.empty(solver.n)
+    trace[order] = solver.trace.numpy()
+    inside = np.min(np.minimum(x - 0.1, 0.26 - x), axis=1)  # distance to the block's faces
+    assert np.all(trace[inside >= h - 1e-6] >= 0), "a particle h inside the block was taken for a surface one"
+    assert np.all(trace[inside < 0.5 * s + 1e-6] < 0), "an outer-layer particle was counted as full support"

@@ -62,10 +62,11 @@ def test_tank_settles_to_hydrostatic_pressure(tmp_path):
     interior = np.mean([[b["interior"] for b in p["bands"]] for p in profiles], axis=0)
     near_wall = np.mean([[b["near_wall"] for b in p["bands"]] for p in profiles], axis=0)
     surface = np.mean([p["surface"] for p in profiles])
-    # measured over 0.5-1 s: interior +2.7%, near walls +2.6%, surface 0.2965 m (issue 4's targets 2% and 5%);
-    # wall samples without a pressure of their own gave +18% near walls and a surface 8 mm down
-    assert np.abs(interior - 1).max() < 0.10, f"interior pressure / hydrostatic {interior} (mean over 0.5-1 s)"
-    assert np.abs(near_wall - 1).max() < 0.10, f"near-wall pressure / hydrostatic {near_wall} (mean over 0.5-1 s)"
+    # measured over 0.5-1 s: interior +0.4%, near walls +0.4%, surface 0.2966 m (issue 4's targets: 2% and 5%);
+    # with the lattice's gradient correction instead of the calibrated one: +2.7% and +2.6%; wall samples without
+    # a pressure of their own: +18% near walls and a surface 8 mm down
+    assert np.abs(interior - 1).max() < 0.02, f"interior pressure / hydrostatic {interior} (mean over 0.5-1 s)"
+    assert np.abs(near_wall - 1).max() < 0.05, f"near-wall pressure / hydrostatic {near_wall} (mean over 0.5-1 s)"
     assert abs(surface - 0.3) < 0.01, f"free surface at {surface:.4f} m (mean over 0.5-1 s), started at 0.3 m"
 
 

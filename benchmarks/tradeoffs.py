@@ -8,6 +8,8 @@
   against simulated seconds per wall second.
 - sound: the same with the sound speed at 5, 10 (the derived default), 20 and 40 × √(2 g H).
 - neighbors: dragon_box at ¼, 1, 4 and 16 × 65,536 particles, sorted vs linked: time per step.
+- dragons: dragons_dam_break (16,000 particles against two dragons) at the same CFL factors: whether it runs, its
+  density error, particles in solids, steps/s: a step that the plain dam break takes may still fail at the dragons.
 """
 
 from __future__ import annotations
@@ -50,8 +52,8 @@ def dam_break_sweep(directory: Path, device: str, end: float, spacing: float, ke
     return rows
 
 
-def cfl_sweep(directory, device, end, spacing):
-    return dam_break_sweep(directory, device, end, spacing, "cfl", CFL_FACTORS,
+def cfl_sweep(directory, device, end, spacing, factors=CFL_FACTORS):
+    return dam_break_sweep(directory, device, end, spacing, "cfl", factors,
                            lambda cfl: {"output_rate = 100.0": f"output_rate = 100.0\ncfl = {cfl}"})
 
 
@@ -61,6 +63,26 @@ def sound_sweep(directory, device, end, spacing):
     expected = math.sqrt(2 * 9.81 * 0.4)
     return dam_break_sweep(directory, device, end, spacing, "sound_factor", SOUND_FACTORS,
                            lambda f: {} if f == 10.0 else {"[physics]": f"[physics]\nsound_speed = {f * expected!r}"})
+
+
+def dragons_sweep(directory: Path, device: str, end: float, factors=CFL_FACTORS) -> list:
+    from simulator.run import run_scene
+
+    text = (ROOT / "scenes/dragons_dam_break.toml").read_text().replace('mesh = "meshes/', f'mesh = "{ROOT}/scenes/meshes/')
+    rows = []
+    for cfl in factors:
+        scene = directory / f"dragons_{cfl:g}.toml"
+        scene.write_text(text.replace("end = 5.0", f"end = {end}\ncfl = {cfl}"))
+        try:
+            s = run_scene(scene, output=directory / f"dragons_{cfl:g}.h5", device=device, cache_directory=directory / "cache")
+            row = {key: s[key] for key in ("particles", "dt", "steps_per_s", "wall_s", "max_density_error", "inside_solid")
+                   if key in s}
+            row.update(cfl=cfl, simulated_per_wall_s=end / s["wall_s"], diverged=False)
+        except SimulationError as exc:
+            row = {"cfl": cfl, "diverged": True, "error": str(exc)}
+        rows.append(row)
+        print(row, flush=True)
+    return rows
 
 
 def neighbor_sweep(directory: Path, device: str, steps: int) -> list:
@@ -82,6 +104,8 @@ def main():
     parser.add_argument("--end", type=float, default=0.35, help="simulated seconds of each dam_break run")
     parser.add_argument("--spacing", type=float, default=0.01, help="dam_break particle spacing [m]")
     parser.add_argument("--steps", type=int, default=200)
+    parser.add_argument("--cfl-factors", default=",".join(map(str, CFL_FACTORS)), help="cfl and dragons sweeps")
+    parser.add_argument("--dragons-end", type=float, default=2.0, help="simulated seconds of each dragons run")
     parser.add_argument("--out", type=Path, default=None)
     args = parser.parse_args()
     wp.init()
@@ -91,7 +115,9 @@ def main():
               "date": time.strftime("%Y-%m-%d"), "default_cfl": 0.4,
               "default_sound_factor": 10.0, "spacing": args.spacing, "end": args.end}
     out = args.out or ROOT / "benchmarks/results" / f"tradeoffs-{device.split(':')[0]}.json"
-    sweeps = {"cfl": lambda tmp: cfl_sweep(tmp, device, args.end, args.spacing),
+    factors = tuple(float(f) for f in args.cfl_factors.split(","))
+    sweeps = {"cfl": lambda tmp: cfl_sweep(tmp, device, args.end, args.spacing, factors),
+              "dragons": lambda tmp: dragons_sweep(tmp, device, args.dragons_end, factors),
               "sound": lambda tmp: sound_sweep(tmp, device, args.end, args.spacing),
               "neighbors": lambda tmp: neighbor_sweep(tmp, device, args.steps)}
     with tempfile.TemporaryDirectory() as tmp:

@@ -2,6 +2,7 @@
 
     python benchmarks/validate.py --device cpu --spacings 0.02,0.01           # the 2-core CPU
     python benchmarks/validate.py --device cuda --spacings 0.01,0.005,0.0025  # finer, on a GPU
+    python benchmarks/validate.py --device cuda --sound-factor 40              # a stiffer fluid: c0 = 40 √(2gH)
 
 Writes benchmarks/results/validate-<device>.json and prints a table.
 """
@@ -10,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import tempfile
 import time
 import warnings
@@ -25,6 +27,13 @@ from simulator import analysis  # noqa: E402
 from simulator.run import run_scene  # noqa: E402
 
 CURVES = ROOT / "tests/data/validation"
+
+
+def sound_speed(factor, column_height: float) -> dict:
+    """The scene replacement that sets c0 = factor × √(2 g H) (none for factor None: the scene derives 10 ×)."""
+    if factor is None:
+        return {}
+    return {"[physics]": f"[physics]\nsound_speed = {factor * math.sqrt(2 * 9.81 * column_height)!r}"}
 
 
 def variant(directory: Path, name: str, **replace) -> Path:
@@ -52,15 +61,17 @@ def dam_break(directory: Path, spacing: float, device: str, end: float = 0.35, *
             "front_rms": max(e["rms_relative_error"] for e in errors.values())}
 
 
-def tank(directory: Path, spacing: float, end: float, device: str) -> dict:
+def tank(directory: Path, spacing: float, end: float, device: str, **extra) -> dict:
     scene = variant(directory, "tank_at_rest", **{"particle_spacing = 0.02": f"particle_spacing = {spacing}",
-                                                  "end = 1.0": f"end = {end}", "output_rate = 20.0": "output_rate = 4.0"})
+                                                  "end = 1.0": f"end = {end}", "output_rate = 20.0": "output_rate = 4.0"},
+                    **extra)
     out = directory / f"tank_{spacing}.h5"
     summary = run_scene(scene, output=out, device=device, cache_directory=directory / "cache")
     t, x, rho, params = analysis.read_run(out)
     speeds = [float(np.linalg.norm(x[i] - x[i - 1], axis=1).max() / (t[i] - t[i - 1])) for i in range(1, len(t))]
     profiles = [analysis.hydrostatic_profile(x[i], rho[i], params, (0, 0, 0), (0.4, 0.4, 0.2)) for i in range(len(t))]
     return {"case": "tank_at_rest", "spacing": spacing, "particles": summary["particles"], "end": end,
+            "sound_speed": summary["sound_speed"],
             "wall_s": summary["wall_s"], "max_density_error": summary["max_density_error"],
             "surface": [p["surface"] for p in profiles], "times": t.tolist(),
             "centre_of_mass_y": x[:, :, 1].mean(axis=1).tolist(), "max_displacement_speed": speeds,
@@ -72,7 +83,9 @@ def main():
     parser.add_argument("--device", default=None)
     parser.add_argument("--spacings", default="0.02,0.01", help="dam break particle spacings [m]")
     parser.add_argument("--tank-spacing", type=float, default=0.02)
-    parser.add_argument("--tank-end", type=float, default=10.0)
+    parser.add_argument("--tank-end", type=float, default=10.0, help="simulated seconds of the tank (0: none)")
+    parser.add_argument("--sound-factor", type=float, default=None,
+                        help="c0 = F √(2 g H) in every run (default: the scenes' own, F = 10)")
     parser.add_argument("--out", type=Path, default=None)
     args = parser.parse_args()
     wp.init()
@@ -80,8 +93,9 @@ def main():
     rows = []
     warnings.simplefilter("ignore")
     report = {"device": device, "card": wp.get_device(device).name, "warp": wp.__version__,
-              "date": time.strftime("%Y-%m-%d"), "rows": rows}
-    out = args.out or ROOT / "benchmarks/results" / f"validate-{device.split(':')[0]}.json"
+              "date": time.strftime("%Y-%m-%d"), "sound_factor": args.sound_factor or 10.0, "rows": rows}
+    stiffer = f"-c{args.sound_factor:g}" if args.sound_factor else ""
+    out = args.out or ROOT / "benchmarks/results" / f"validate-{device.split(':')[0]}{stiffer}.json"
 
     def save():  # after every case: a run cut short keeps what it measured
         out.write_text(json.dumps(report, indent=1))
@@ -89,19 +103,20 @@ def main():
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         for spacing in (float(s) for s in args.spacings.split(",")):
-            row = dam_break(tmp, spacing, device)
+            row = dam_break(tmp, spacing, device, **sound_speed(args.sound_factor, 0.4))
             rows.append(row)
             save()
             errs = ", ".join(f"{k[-12:]} {v['rms_relative_error']:.1%}" for k, v in row["front_error"].items())
             print(f"dam_break s={spacing} n={row['particles']}: front RMS {errs}; max density error "
                   f"{row['max_density_error']:.1%} ({row['wall_s']:.0f} s)", flush=True)
-        row = tank(tmp, args.tank_spacing, args.tank_end, device)
-        rows.append(row)
-        save()
-        p = row["final_profile"]
-        print(f"tank_at_rest s={args.tank_spacing} {args.tank_end:g} s: surface {row['surface'][0]:.4f} -> "
-              f"{row['surface'][-1]:.4f} m (block top 0.3), pressure/hydrostatic worst interior {p['worst_interior']:.1%}, "
-              f"near wall {p['worst_near_wall']:.1%}, last max speed {row['max_displacement_speed'][-1]:.4f} m/s", flush=True)
+        if args.tank_end > 0:  # 0: dam break only
+            row = tank(tmp, args.tank_spacing, args.tank_end, device, **sound_speed(args.sound_factor, 0.3))
+            rows.append(row)
+            save()
+            p = row["final_profile"]
+            print(f"tank_at_rest s={args.tank_spacing} {args.tank_end:g} s: surface {row['surface'][0]:.4f} -> "
+                  f"{row['surface'][-1]:.4f} m (block top 0.3), pressure/hydrostatic worst interior {p['worst_interior']:.1%}, "
+                  f"near wall {p['worst_near_wall']:.1%}, last max speed {row['max_displacement_speed'][-1]:.4f} m/s", flush=True)
     print(f"wrote {out}")
 
 

@@ -68,7 +68,7 @@ def run(args):
                   cache_directory=tmp / "warm")  # compiles the kernels outside the timings
         for name in args.scenes.split(","):
             end = args.end or SCENES[name]
-            for ratio in RATIOS:
+            for ratio in (float(r) for r in args.ratios.split(",")):
                 scene = scene_variant(tmp, name, ratio, end)
                 start = time.perf_counter()
                 s = run_scene(scene, output=tmp / f"{name}_{ratio:g}.h5", device=device, cache_directory=tmp / "cache")
@@ -180,6 +180,7 @@ def main():
     parser.add_argument("--chart", type=Path, default=ROOT / "benchmarks/charts/voxel_size.png", help="score: the PNG")
     parser.add_argument("--scenes", default=",".join(SCENES), help="run: which scenes, comma-separated")
     parser.add_argument("--end", type=float, default=None, help="run: simulated seconds (default: per scene)")
+    parser.add_argument("--ratios", default=",".join(f"{r:g}" for r in RATIOS), help="run: voxel size / spacing")
     args = parser.parse_args()
     (run if args.what == "run" else score)(args)
 

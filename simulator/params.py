@@ -24,7 +24,7 @@ class SimParams:
     viscosity: μ [Pa·s]. artificial_viscosity: Monaghan's α (dimensionless). formulation: "consistent" or
     "muller" (sph_kernels.py says how they differ). gradient_scale: the lattice correction of the pressure
     gradient (`gradient_scale`; 1 for "muller", which is kept as the paper writes it), where "consistent" starts:
-    it measures the correction on the fluid's own arrangement every step (sph_kernels.calibrate_gradient).
+    it measures the correction on the fluid's own arrangement once a frame (gradient_kernels.py).
     gravity: [m/s²]. dt: time step [s]. dt_limit: the CFL/force/viscous bound [s].
     fixed_dt: whether the scene fixed dt. frame_dt: simulated time between output frames [s]. end_time [s].
     column_height: H [m], the tallest fluid column above the lowest point, which sets the expected speed √(2gH).

@@ -12,6 +12,7 @@ import warp as wp
 
 from . import collision_kernels as ck
 from . import sph_kernels as sk
+from .gradient import GradientCalibration
 from .neighbors import make_cell_grid, make_neighbors
 from .params import SimParams
 from .wall import WallSamples
@@ -54,8 +55,6 @@ def make_constants(p: SimParams, voxel_size: float) -> sk.Constants:
     c.av_alpha_c0 = p.artificial_viscosity * p.sound_speed
     c.av_h = 0.5 * p.h  # the smoothing length of the usual kernels is half of Müller's support radius
     c.muller = 1 if p.formulation == "muller" else 0
-    c.pressure_scale = p.gradient_scale
-    c.calibrate = 1 if p.formulation == "consistent" else 0
     return c
 
 
@@ -101,9 +100,7 @@ class Solver:
         self.v = [wp.array(v, dtype=wp.vec3, device=dev), wp.empty(self.n, dtype=wp.vec3, device=dev)]
         self.ids = [wp.array(np.arange(self.n, dtype=np.int32), device=dev), wp.empty(self.n, dtype=wp.int32, device=dev)]
         self.rho = wp.zeros(self.n, dtype=float, device=dev)
-        self.trace = wp.zeros(self.n, dtype=float, device=dev)
-        self.trace_totals = wp.zeros(2, dtype=float, device=dev)
-        self.pressure_scale = wp.array([params.gradient_scale], dtype=float, device=dev)
+        self.gradient = GradientCalibration(params, self.constants, self.n, dev)
         self.acc = wp.zeros(self.n, dtype=wp.vec3, device=dev)
         self.contacts = wp.zeros(1, dtype=wp.int32, device=dev)
         self.diag_float = wp.zeros(3, dtype=float, device=dev)
@@ -124,18 +121,21 @@ class Solver:
         lists = self.neighbors.arrays()
         density = sk.compute_density_linked if self.neighbors.name == "linked" else sk.compute_density_sorted
         wp.launch(density, dim=self.n, device=self.device,
-                  inputs=[self.x[a], *lists, self.cells, self.constants, *self.wall.ranges()],
-                  outputs=[self.rho, self.trace])
-        wp.launch(sk.sum_full_support_trace, dim=(self.n + sk.TRACE_CHUNK - 1) // sk.TRACE_CHUNK,
-                  device=self.device, inputs=[self.trace, self.n], outputs=[self.trace_totals])
-        wp.launch(sk.calibrate_gradient, dim=1, device=self.device, inputs=[self.constants],
-                  outputs=[self.trace_totals, self.pressure_scale])
+                  inputs=[self.x[a], *lists, self.cells, self.constants, *self.wall.ranges()], outputs=[self.rho])
         self.wall.update(self.x[a], self.neighbors)
+        self.listed = a  # the buffer the neighbour lists were built for
         return a
 
     def _update_density(self):
-        """Densities of the initial state, so that frame 0's diagnostics are real."""
+        """Densities of the initial state, so that frame 0's diagnostics are real, and the gradient correction
+        measured on it."""
         self.cur = self._neighbors_and_density()
+        self._measure_gradient()
+
+    def _measure_gradient(self):
+        """The gradient correction on the positions the neighbour lists were built for (the start of the last
+        step, whose buffer no later step has overwritten yet)."""
+        self.gradient.measure(self.x[self.listed], self.neighbors, self.cells, self.wall)
 
     # one step: neighbours, densities, forces, kick-drift, collision
     def _step(self, dt: float):
@@ -145,7 +145,7 @@ class Solver:
         lists = self.neighbors.arrays()
         accel = sk.compute_acceleration_linked if self.neighbors.name == "linked" else sk.compute_acceleration_sorted
         wp.launch(accel, dim=n, device=dev, inputs=[self.x[a], self.v[a], self.rho, *lists, g, c,
-                                                    *self.wall.with_density(), self.pressure_scale],
+                                                    *self.wall.with_density(), self.gradient.scale],
                   outputs=[self.acc])
         wp.launch(sk.kick_drift, dim=n, device=dev, inputs=[self.x[a], self.v[a], self.acc, dt],
                   outputs=[self.x[b], self.v[b]])
@@ -163,7 +163,10 @@ class Solver:
         self._step(dt)
 
     def advance(self, steps: int, dt: float, use_graph: bool = True):
-        """`steps` steps of `dt` [s]; on CUDA, pairs of steps replay one captured graph."""
+        """`steps` steps of `dt` [s]; on CUDA, pairs of steps replay one captured graph. The gradient correction
+        is measured first, once per call (a frame's worth of steps in a run)."""
+        if self.steps_done:
+            self._measure_gradient()
         pairs, odd = divmod(steps, 2)
         if pairs and use_graph and self.device.is_cuda:
             if self._graph is None or self._graph_dt != dt:

@@ -31,9 +31,8 @@ class Constants:
     boundary_mass: mass a wall sample (a solid voxel) stands for [kg] (a fluid particle's mass scaled to the
     voxel's volume);
     av_alpha_c0: Monaghan's artificial viscosity α times the sound speed [m/s]; av_h: its length scale [m];
-    muller: 1 for the paper's formulation, 0 for the consistent one; pressure_scale: the lattice correction of
-    the pressure gradient (params.gradient_scale), the value before the first measured one (`calibrate_gradient`);
-    calibrate: 1 to measure the correction on the particles' own arrangement every step, 0 to keep the lattice's."""
+    muller: 1 for the paper's formulation, 0 for the consistent one (the pressure gradient's correction is no
+    constant: the acceleration kernels read it from the device, gradient_kernels.py)."""
 
     h: float
     h2: float
@@ -49,8 +48,6 @@ class Constants:
     av_alpha_c0: float
     av_h: float
     muller: int
-    pressure_scale: float
-    calibrate: int
 
 
 @wp.struct
@@ -85,25 +82,6 @@ def w_density(r2: float, c: Constants) -> float:
     if c.muller == 1:
         return w_poly6(r2, c)
     return w_spiky(r2, c)
-
-
-#: what a neighbour adds to a particle's support sums: W, the gradient trace (x_j − x_i) · ∇W, and ∇W (x, y, z)
-support_sums = wp.types.vector(length=5, dtype=float)
-
-
-@wp.func
-def support_pair(d: wp.vec3, c: Constants) -> support_sums:
-    """The `support_sums` of a neighbour at x_j = x_i − d: W for the density, and the spiky gradient's trace
-    45 / (π h⁶) (h − r)² r and vector, which `calibrate_gradient` uses."""
-    r2 = wp.length_sq(d)
-    if r2 >= c.h2:
-        return support_sums()
-    r = wp.sqrt(r2)
-    q = c.h - r
-    grad = wp.vec3(0.0)
-    if r > 1.0e-12:
-        grad = d * (-c.spiky * q * q / r)
-    return support_sums(w_density(r2, c), c.spiky * q * q * r, grad[0], grad[1], grad[2])
 
 
 @wp.func
@@ -154,8 +132,8 @@ def pressure_term(pi: float, rhoi: float, pj: float, rhoj: float, c: Constants) 
 @wp.func
 def pair_force(xi: wp.vec3, vi: wp.vec3, pi: float, rhoi: float, xj: wp.vec3, vj: wp.vec3, rhoj: float,
                c: Constants, scale: float) -> wp.vec3:
-    """Force density on i from j, without the common factor m: pressure (eq. 5), viscosity (eq. 6), and
-    Monaghan's artificial viscosity on approaching pairs.
+    """Force density on i from j, without the common factor m: pressure (eq. 5, times the gradient correction
+    `scale`), viscosity (eq. 6), and Monaghan's artificial viscosity on approaching pairs.
 
     Why the artificial term: Müller's kernels give the pressure force from the spiky gradient but the density
     from poly6, so the scheme does not conserve energy; with water's viscosity alone a tank at rest heats up
@@ -176,12 +154,11 @@ def pair_force(xi: wp.vec3, vi: wp.vec3, pi: float, rhoi: float, xj: wp.vec3, vj
 
 @wp.func
 def sorted_density_sum(xi: wp.vec3, points: wp.array(dtype=wp.vec3), start: wp.array(dtype=wp.int32),
-                       end: wp.array(dtype=wp.int32), g: CellGrid, c: Constants) -> support_sums:
-    """Σ `support_pair` over the points within h (Σ W, and the gradient trace), `points` sorted by the fluid's
-    cells with their ranges in start/end: the fluid itself (`compute_density_sorted`), or the wall samples, for
-    fluid and samples alike."""
+                       end: wp.array(dtype=wp.int32), g: CellGrid, c: Constants) -> float:
+    """Σ W(|x_i − x_j|) over the points within h, `points` sorted by the fluid's cells with their ranges in
+    start/end: the fluid itself (`compute_density_sorted`), or the wall samples, for fluid and samples alike."""
     ci = cell_of(xi, g)
-    total = support_sums()
+    total = float(0.0)
     for dx in range(-CELL_REACH, CELL_REACH + 1):
         for dy in range(-CELL_REACH, CELL_REACH + 1):
             # cells along z are adjacent in memory: one contiguous run of points for the 2 CELL_REACH + 1 of them
@@ -191,16 +168,15 @@ def sorted_density_sum(xi: wp.vec3, points: wp.array(dtype=wp.vec3), start: wp.a
                 first = cell_index(wp.vec3i(cx, cy, wp.max(ci[2] - CELL_REACH, 0)), g)
                 last = cell_index(wp.vec3i(cx, cy, wp.min(ci[2] + CELL_REACH, g.dims[2] - 1)), g)
                 for j in range(start[first], end[last]):
-                    total += support_pair(xi - points[j], c)
+                    total += w_density(wp.length_sq(xi - points[j]), c)
     return total
 
 
 @wp.func
 def wall_density(xi: wp.vec3, wall_x: wp.array(dtype=wp.vec3), wall_start: wp.array(dtype=wp.int32),
-                 wall_end: wp.array(dtype=wp.int32), g: CellGrid, c: Constants) -> support_sums:
-    """Σ_b m_b (W, gradient trace) over the wall samples within h: the neighbours a particle at a wall lacks (the
-    paper has none; without them wall particles are underdense, carry no pressure, and the fluid sinks into the
-    wall)."""
+                 wall_end: wp.array(dtype=wp.int32), g: CellGrid, c: Constants) -> float:
+    """Σ_b m_b W(|x_i − x_b|) over the wall samples within h: the neighbours a particle at a wall lacks (the paper
+    has none; without them wall particles are underdense, carry no pressure, and the fluid sinks into the wall)."""
     return c.boundary_mass * sorted_density_sum(xi, wall_x, wall_start, wall_end, g, c)
 
 
@@ -245,11 +221,11 @@ def wall_acceleration(xi: wp.vec3, vi: wp.vec3, pi: float, rhoi: float, wall_x: 
 
 @wp.func
 def linked_density_sum(xi: wp.vec3, x: wp.array(dtype=wp.vec3), head: wp.array(dtype=wp.int32),
-                       next_in_cell: wp.array(dtype=wp.int32), g: CellGrid, c: Constants) -> support_sums:
-    """Σ `support_pair` over the fluid within h, walking the paper's per-cell linked lists (for a fluid particle
+                       next_in_cell: wp.array(dtype=wp.int32), g: CellGrid, c: Constants) -> float:
+    """Σ W(|x_i − x_j|) over the fluid within h, walking the paper's per-cell linked lists (for a fluid particle
     or a wall sample; points outside the domain fall in its edge cells, still within the stencil's reach)."""
     ci = cell_of(xi, g)
-    total = support_sums()
+    total = float(0.0)
     for dx in range(-CELL_REACH, CELL_REACH + 1):
         for dy in range(-CELL_REACH, CELL_REACH + 1):
             for dz in range(-CELL_REACH, CELL_REACH + 1):
@@ -257,92 +233,31 @@ def linked_density_sum(xi: wp.vec3, x: wp.array(dtype=wp.vec3), head: wp.array(d
                 if cj[0] >= 0 and cj[0] < g.dims[0] and cj[1] >= 0 and cj[1] < g.dims[1] and cj[2] >= 0 and cj[2] < g.dims[2]:
                     j = head[cell_index(cj, g)]
                     while j >= 0:
-                        total += support_pair(xi - x[j], c)
+                        total += w_density(wp.length_sq(xi - x[j]), c)
                         j = next_in_cell[j]
     return total
-
-
-#: a support counts as full where the density sum reaches this fraction of ρ0 (a particle alone: 0.48 at h = 2s; at a
-#: flat free surface: 0.6-0.7) and |Σ_j V_j ∇W_ij| h stays under FULL_SUPPORT_GRADIENT (a flat free surface within
-#: 0.69 h cuts it more; in the tank at rest, h = 2s: 0.63 in the top layer, 0.11 in the second, ≤ 0.04 deeper)
-FULL_SUPPORT_DENSITY = wp.constant(0.9)
-FULL_SUPPORT_GRADIENT = wp.constant(0.05)
-
-
-@wp.func
-def full_support_trace(sums: support_sums, c: Constants) -> float:
-    """Σ_j V_j (x_j − x_i) · ∇W with V_j = m_j / ρ_i for a particle whose kernel support is full, else −1: near a
-    free surface the missing neighbours lower the trace and would bias the calibration. The volumes are the
-    particle's own (ρ_j ≈ ρ_i within h), as in the pressure force's m_j / ρ_j; then a compressed fluid's extra
-    neighbours do not count as a different arrangement."""
-    rho = sums[0]
-    if rho < FULL_SUPPORT_DENSITY * c.rest_density:
-        return -1.0
-    zeroth = wp.vec3(sums[2], sums[3], sums[4]) * (c.h / rho)
-    if wp.length(zeroth) > FULL_SUPPORT_GRADIENT:
-        return -1.0
-    return sums[1] / rho
 
 
 @wp.kernel
 def compute_density_linked(x: wp.array(dtype=wp.vec3), head: wp.array(dtype=wp.int32),
                            next_in_cell: wp.array(dtype=wp.int32), g: CellGrid, c: Constants,
                            wall_x: wp.array(dtype=wp.vec3), wall_start: wp.array(dtype=wp.int32),
-                           wall_end: wp.array(dtype=wp.int32), rho: wp.array(dtype=float),
-                           trace: wp.array(dtype=float)):
+                           wall_end: wp.array(dtype=wp.int32), rho: wp.array(dtype=float)):
     i = wp.tid()
     xi = x[i]
-    sums = c.mass * linked_density_sum(xi, x, head, next_in_cell, g, c) + \
+    rho[i] = c.mass * linked_density_sum(xi, x, head, next_in_cell, g, c) + \
         wall_density(xi, wall_x, wall_start, wall_end, g, c)
-    rho[i] = sums[0]
-    trace[i] = full_support_trace(sums, c)
 
 
 @wp.kernel
 def compute_density_sorted(x: wp.array(dtype=wp.vec3), cell_start: wp.array(dtype=wp.int32),
                            cell_end: wp.array(dtype=wp.int32), g: CellGrid, c: Constants,
                            wall_x: wp.array(dtype=wp.vec3), wall_start: wp.array(dtype=wp.int32),
-                           wall_end: wp.array(dtype=wp.int32), rho: wp.array(dtype=float),
-                           trace: wp.array(dtype=float)):
+                           wall_end: wp.array(dtype=wp.int32), rho: wp.array(dtype=float)):
     i = wp.tid()
     xi = x[i]
-    sums = c.mass * sorted_density_sum(xi, x, cell_start, cell_end, g, c) + \
+    rho[i] = c.mass * sorted_density_sum(xi, x, cell_start, cell_end, g, c) + \
         wall_density(xi, wall_x, wall_start, wall_end, g, c)
-    rho[i] = sums[0]
-    trace[i] = full_support_trace(sums, c)
-
-
-#: particles per thread of `sum_full_support_trace`: few enough atomics on one address even at 10⁶ particles
-TRACE_CHUNK = wp.constant(256)
-
-
-@wp.kernel
-def sum_full_support_trace(trace: wp.array(dtype=float), n: int, totals: wp.array(dtype=float)):
-    """totals += (Σ trace, count) over the particles with a full support (trace ≥ 0), TRACE_CHUNK per thread."""
-    first = wp.tid() * TRACE_CHUNK
-    total = float(0.0)
-    count = float(0.0)
-    for i in range(first, wp.min(first + TRACE_CHUNK, n)):
-        if trace[i] >= 0.0:
-            total += trace[i]
-            count += 1.0
-    wp.atomic_add(totals, 0, total)
-    wp.atomic_add(totals, 1, count)
-
-
-@wp.kernel
-def calibrate_gradient(c: Constants, totals: wp.array(dtype=float), pressure_scale: wp.array(dtype=float)):
-    """pressure_scale = 3 / mean trace of the full-support particles (one thread), and totals back to zero.
-
-    Why: `params.gradient_scale` makes the pressure gradient exact on the cubic lattice the fluid starts on, but
-    the fluid soon settles into another arrangement whose trace is ~2% lower (0.757 against 0.774 at h = 2s in the
-    tank at rest): the pressure that holds it up is then ~2% above hydrostatic. Measured on the particles' own
-    arrangement every step, the correction follows it; one scalar for all keeps the force antisymmetric
-    (momentum conserved) and the trace of the free surface, where neighbours are missing, is left out."""
-    if c.calibrate == 1 and totals[1] > 0.0:
-        pressure_scale[0] = 3.0 * totals[1] / totals[0]
-    totals[0] = 0.0
-    totals[1] = 0.0
 
 
 @wp.kernel
@@ -356,7 +271,7 @@ def compute_acceleration_linked(x: wp.array(dtype=wp.vec3), v: wp.array(dtype=wp
     xi = x[i]
     vi = v[i]
     pi = pressure_of(rho[i], c)
-    scale = pressure_scale[0]
+    scale = pressure_scale[0]  # the gradient correction, measured on the device (gradient_kernels.py)
     ci = cell_of(xi, g)
     force = wp.vec3(0.0)
     for dx in range(-CELL_REACH, CELL_REACH + 1):
@@ -383,7 +298,7 @@ def compute_acceleration_sorted(x: wp.array(dtype=wp.vec3), v: wp.array(dtype=wp
     xi = x[i]
     vi = v[i]
     pi = pressure_of(rho[i], c)
-    scale = pressure_scale[0]
+    scale = pressure_scale[0]  # the gradient correction, measured on the device (gradient_kernels.py)
     ci = cell_of(xi, g)
     force = wp.vec3(0.0)
     for dx in range(-CELL_REACH, CELL_REACH + 1):

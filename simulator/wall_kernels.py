@@ -93,7 +93,7 @@ def compute_wall_density_linked(wall_x: wp.array(dtype=wp.vec3), rho_static: wp.
                                 wall_rho: wp.array(dtype=float)):
     """ρ_b = static part + Σ_j m W(|x_b − x_j|) over the fluid in the per-cell linked lists."""
     b = wp.tid()
-    wall_rho[b] = rho_static[b] + c.mass * linked_density_sum(wall_x[b], x, head, next_in_cell, g, c)[0]
+    wall_rho[b] = rho_static[b] + c.mass * linked_density_sum(wall_x[b], x, head, next_in_cell, g, c)
 
 
 @wp.kernel
@@ -103,4 +103,4 @@ def compute_wall_density_sorted(wall_x: wp.array(dtype=wp.vec3), rho_static: wp.
                                 wall_rho: wp.array(dtype=float)):
     """ρ_b = static part + Σ_j m W(|x_b − x_j|) over the fluid sorted by cell."""
     b = wp.tid()
-    wall_rho[b] = rho_static[b] + c.mass * sorted_density_sum(wall_x[b], x, cell_start, cell_end, g, c)[0]
+    wall_rho[b] = rho_static[b] + c.mass * sorted_density_sum(wall_x[b], x, cell_start, cell_end, g, c)

@@ -210,11 +210,11 @@ def test_gradient_calibration_reproduces_the_lattice_value_and_skips_the_surface
     free = np.zeros(18 * 18 * 3, np.uint8)
     solver = Solver(p, x, np.zeros_like(x), free, (18, 18, 18), (0, 0, 0), s, (np.zeros(3), np.full(3, 0.36)),
                     neighbors=method, device="cpu")
-    measured = float(solver.pressure_scale.numpy()[0])
+    measured = float(solver.gradient.value())
     assert measured == pytest.approx(scale, rel=1e-4), f"calibrated {measured}, lattice value {scale}"
     order = solver.ids[0].numpy() if solver.neighbors.reorders else np.arange(solver.n)
     trace = np.empty(solver.n)
-    trace[order] = solver.trace.numpy()
+    trace[order] = solver.gradient.trace.numpy()
     inside = np.min(np.minimum(x - 0.1, 0.26 - x), axis=1)  # distance to the block's faces
     assert np.all(trace[inside >= h - 1e-6] >= 0), "a particle h inside the block was taken for a surface one"
     assert np.all(trace[inside < 0.5 * s + 1e-6] < 0), "an outer-layer particle was counted as full support"

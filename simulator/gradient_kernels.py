@@ -1,0 +1,138 @@
+"""The pressure gradient's correction, measured on the particles' own arrangement (gradient.py runs it once a frame).
+
+`params.gradient_scale` makes the pressure gradient exact for a linear pressure on the cubic lattice the fluid
+starts on: 1 / c, with c I = Σ_j V_j (x_j − x_i) ⊗ ∇W_ij. The fluid soon settles into another arrangement whose c
+differs by a few percent (in the tank at rest, h = 2s, the settled c is ~2% lower), and then the pressure that
+holds it up is off by as much: +3.6% against hydrostatic in the tank with the lattice's value. Here c is measured
+as the mean of the trace over the particles whose kernel support is full (at a free surface the missing
+neighbours lower it), and one scalar for all keeps the pressure force antisymmetric: momentum is conserved.
+
+`measure_trace_*` walk the neighbours in the two forms of the fluid kernels (sph_kernels.py), then
+`sum_full_support_trace` and `calibrate_gradient` turn the per-particle traces into the scale, on the device.
+"""
+
+import warp as wp
+
+from .sph_kernels import CELL_REACH, CellGrid, Constants, cell_index, cell_of, w_density
+
+#: what a neighbour adds to a particle's support sums: W, the gradient trace (x_j − x_i) · ∇W, and ∇W (x, y, z)
+support_sums = wp.types.vector(length=5, dtype=float)
+
+#: a support counts as full where the density sum reaches this fraction of ρ0 (a particle alone: 0.48 at h = 2s;
+#: at a flat free surface: 0.6-0.7) and |Σ_j V_j ∇W_ij| h stays under FULL_SUPPORT_GRADIENT (a flat free surface
+#: within 0.69 h cuts it more; in the tank at rest, h = 2s: 0.63 in the top layer, 0.11 in the second, ≤ 0.04
+#: deeper)
+FULL_SUPPORT_DENSITY = wp.constant(0.9)
+FULL_SUPPORT_GRADIENT = wp.constant(0.05)
+#: particles per thread of `sum_full_support_trace`: few atomics on one address even at 10⁶ particles
+TRACE_CHUNK = wp.constant(256)
+
+
+@wp.func
+def support_pair(d: wp.vec3, c: Constants) -> support_sums:
+    """The `support_sums` of a neighbour at x_j = x_i − d: W, and the spiky gradient's trace
+    45 / (π h⁶) (h − r)² r and vector."""
+    r2 = wp.length_sq(d)
+    if r2 >= c.h2:
+        return support_sums()
+    r = wp.sqrt(r2)
+    q = c.h - r
+    grad = wp.vec3(0.0)
+    if r > 1.0e-12:
+        grad = d * (-c.spiky * q * q / r)
+    return support_sums(w_density(r2, c), c.spiky * q * q * r, grad[0], grad[1], grad[2])
+
+
+@wp.func
+def sorted_support_sums(xi: wp.vec3, points: wp.array(dtype=wp.vec3), start: wp.array(dtype=wp.int32),
+                        end: wp.array(dtype=wp.int32), g: CellGrid, c: Constants) -> support_sums:
+    """Σ `support_pair` over the points within h, sorted by the fluid's cells (the fluid or the wall samples)."""
+    ci = cell_of(xi, g)
+    total = support_sums()
+    for dx in range(-CELL_REACH, CELL_REACH + 1):
+        for dy in range(-CELL_REACH, CELL_REACH + 1):
+            cx = ci[0] + dx
+            cy = ci[1] + dy
+            if cx >= 0 and cx < g.dims[0] and cy >= 0 and cy < g.dims[1]:
+                first = cell_index(wp.vec3i(cx, cy, wp.max(ci[2] - CELL_REACH, 0)), g)
+                last = cell_index(wp.vec3i(cx, cy, wp.min(ci[2] + CELL_REACH, g.dims[2] - 1)), g)
+                for j in range(start[first], end[last]):
+                    total += support_pair(xi - points[j], c)
+    return total
+
+
+@wp.func
+def linked_support_sums(xi: wp.vec3, x: wp.array(dtype=wp.vec3), head: wp.array(dtype=wp.int32),
+                        next_in_cell: wp.array(dtype=wp.int32), g: CellGrid, c: Constants) -> support_sums:
+    """Σ `support_pair` over the fluid within h, walking the per-cell linked lists."""
+    ci = cell_of(xi, g)
+    total = support_sums()
+    for dx in range(-CELL_REACH, CELL_REACH + 1):
+        for dy in range(-CELL_REACH, CELL_REACH + 1):
+            for dz in range(-CELL_REACH, CELL_REACH + 1):
+                cj = wp.vec3i(ci[0] + dx, ci[1] + dy, ci[2] + dz)
+                if cj[0] >= 0 and cj[0] < g.dims[0] and cj[1] >= 0 and cj[1] < g.dims[1] and cj[2] >= 0 and cj[2] < g.dims[2]:
+                    j = head[cell_index(cj, g)]
+                    while j >= 0:
+                        total += support_pair(xi - x[j], c)
+                        j = next_in_cell[j]
+    return total
+
+
+@wp.func
+def full_support_trace(sums: support_sums, c: Constants) -> float:
+    """Σ_j V_j (x_j − x_i) · ∇W with V_j = m_j / ρ_i for a particle whose kernel support is full, else −1. The
+    volumes are the particle's own (ρ_j ≈ ρ_i within h), as in the pressure force's m_j / ρ_j: a compressed
+    fluid's extra neighbours do not count as a different arrangement."""
+    rho = sums[0]
+    if rho < FULL_SUPPORT_DENSITY * c.rest_density:
+        return -1.0
+    zeroth = wp.vec3(sums[2], sums[3], sums[4]) * (c.h / rho)
+    if wp.length(zeroth) > FULL_SUPPORT_GRADIENT:
+        return -1.0
+    return sums[1] / rho
+
+
+@wp.kernel
+def measure_trace_linked(x: wp.array(dtype=wp.vec3), head: wp.array(dtype=wp.int32),
+                         next_in_cell: wp.array(dtype=wp.int32), g: CellGrid, c: Constants,
+                         wall_x: wp.array(dtype=wp.vec3), wall_start: wp.array(dtype=wp.int32),
+                         wall_end: wp.array(dtype=wp.int32), trace: wp.array(dtype=float)):
+    i = wp.tid()
+    xi = x[i]
+    sums = c.mass * linked_support_sums(xi, x, head, next_in_cell, g, c) + \
+        c.boundary_mass * sorted_support_sums(xi, wall_x, wall_start, wall_end, g, c)
+    trace[i] = full_support_trace(sums, c)
+
+
+@wp.kernel
+def measure_trace_sorted(x: wp.array(dtype=wp.vec3), cell_start: wp.array(dtype=wp.int32),
+                         cell_end: wp.array(dtype=wp.int32), g: CellGrid, c: Constants,
+                         wall_x: wp.array(dtype=wp.vec3), wall_start: wp.array(dtype=wp.int32),
+                         wall_end: wp.array(dtype=wp.int32), trace: wp.array(dtype=float)):
+    i = wp.tid()
+    xi = x[i]
+    sums = c.mass * sorted_support_sums(xi, x, cell_start, cell_end, g, c) + \
+        c.boundary_mass * sorted_support_sums(xi, wall_x, wall_start, wall_end, g, c)
+    trace[i] = full_support_trace(sums, c)
+
+
+@wp.kernel
+def sum_full_support_trace(trace: wp.array(dtype=float), n: int, totals: wp.array(dtype=float)):
+    """totals += (Σ trace, count) over the particles with a full support (trace ≥ 0), TRACE_CHUNK per thread."""
+    first = wp.tid() * TRACE_CHUNK
+    total = float(0.0)
+    count = float(0.0)
+    for i in range(first, wp.min(first + TRACE_CHUNK, n)):
+        if trace[i] >= 0.0:
+            total += trace[i]
+            count += 1.0
+    wp.atomic_add(totals, 0, total)
+    wp.atomic_add(totals, 1, count)
+
+
+@wp.kernel
+def calibrate_gradient(totals: wp.array(dtype=float), pressure_scale: wp.array(dtype=float)):
+    """pressure_scale = 3 / mean trace of the full-support particles (one thread); kept where none has one."""
+    if totals[1] > 0.0:
+        pressure_scale[0] = 3.0 * totals[1] / totals[0]

@@ -81,7 +81,7 @@ def tank(directory: Path, spacing: float, end: float, device: str, **extra) -> d
 def main():
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--device", default=None)
-    parser.add_argument("--spacings", default="0.02,0.01", help="dam break particle spacings [m]")
+    parser.add_argument("--spacings", default="0.02,0.01", help="dam break particle spacings [m] (\"\": none)")
     parser.add_argument("--tank-spacing", type=float, default=0.02)
     parser.add_argument("--tank-end", type=float, default=10.0, help="simulated seconds of the tank (0: none)")
     parser.add_argument("--sound-factor", type=float, default=None,
@@ -102,7 +102,7 @@ def main():
 
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
-        for spacing in (float(s) for s in args.spacings.split(",")):
+        for spacing in (float(s) for s in args.spacings.split(",") if s.strip()):
             row = dam_break(tmp, spacing, device, **sound_speed(args.sound_factor, 0.4))
             rows.append(row)
             save()

@@ -26,7 +26,7 @@ def pareto(points):
     return sorted(front, key=lambda i: points[i][0])
 
 
-def dam_break_chart(report, sweep, key, label, default, out):
+def dam_break_chart(report, sweep, key, label, default, out, note=""):
     """One dam_break sweep (report[sweep], rows keyed by `key`): max density error and the surge front's RMS error against
     Martin & Moyce (where the run recorded it), each against wall seconds per simulated second."""
     rows = [r for r in report[sweep] if not r["diverged"]]
@@ -46,12 +46,13 @@ def dam_break_chart(report, sweep, key, label, default, out):
         if marked:
             ax.plot(cost[marked[0]], error[marked[0]], "*", ms=16, color="tab:red", label=f"default {label} {default:g}")
         ax.set_xscale("log")
+        ax.set_ylim(bottom=0)  # from zero: differences of a tenth of a point are run-to-run noise, not a trend
         ax.set_xlabel(f"wall seconds per simulated second ({report['card']})")
         ax.set_ylabel(ylabel)
         ax.legend(fontsize=8)
     diverged = [f"{r[key]:g}" for r in report[sweep] if r["diverged"]]
     title = f"dam_break, spacing {report.get('spacing', 0.01):g} m, {report.get('end', 0.5):g} s: {label.rstrip(' =')} against accuracy"
-    fig.suptitle(title + (f" (diverged: {label} {', '.join(diverged)})" if diverged else ""), fontsize=9)
+    fig.suptitle(title + (f" (diverged: {label} {', '.join(diverged)})" if diverged else "") + note, fontsize=9)
     fig.tight_layout()
     fig.savefig(out, dpi=120)
     plt.close(fig)
@@ -132,7 +133,10 @@ def main():
             continue
         report = json.loads(tradeoffs.read_text())
         if "cfl" in report:
-            dam_break_chart(report, "cfl", "cfl", "CFL", report["default_cfl"], CHARTS / "cfl.png")
+            dragons = report.get("dragons", [])
+            failed = [f"{r['cfl']:g}" for r in dragons if r["diverged"]]
+            note = f"\ndragons_dam_break ({report['card']}): diverged at CFL {', '.join(failed)}" if failed else ""
+            dam_break_chart(report, "cfl", "cfl", "CFL", report["default_cfl"], CHARTS / "cfl.png", note)
             made.append(f"cfl.png ({tradeoffs.name})")
         if "sound" in report:
             dam_break_chart(report, "sound", "sound_factor", "c0/√(2gH) =", report["default_sound_factor"],

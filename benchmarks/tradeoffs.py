@@ -28,6 +28,7 @@ import warp as wp  # noqa: E402
 
 import validate  # noqa: E402
 from voxelizer.errors import SimulationError  # noqa: E402
+from voxelizer.scene import SCHEMA  # noqa: E402
 from simulate_bench import scaled_scene, time_ours  # noqa: E402
 
 CFL_FACTORS = (0.1, 0.2, 0.3, 0.4, 0.6, 0.8, 1.0)
@@ -112,7 +113,7 @@ def main():
     device = wp.get_device(args.device).alias
     warnings.simplefilter("ignore")
     report = {"device": device, "card": wp.get_device(device).name, "warp": wp.__version__,
-              "date": time.strftime("%Y-%m-%d"), "default_cfl": 0.4,
+              "date": time.strftime("%Y-%m-%d"), "default_cfl": SCHEMA["time"]["cfl"][1],
               "default_sound_factor": 10.0, "spacing": args.spacing, "end": args.end}
     out = args.out or ROOT / "benchmarks/results" / f"tradeoffs-{device.split(':')[0]}.json"
     factors = tuple(float(f) for f in args.cfl_factors.split(","))

@@ -222,7 +222,7 @@ def test_sweep_expands_ranges_and_names_cases_by_content(tmp_path):
     run = {"neighbors": "sorted", "collision": "swept"}
     assert case_hash(load_scene(TANK, {"physics.viscosity": 1}), run) == \
         case_hash(load_scene(TANK, {"physics.viscosity": 1.0}), run)
-    assert case_hash(load_scene(TANK, {"time.cfl": 0.4}), run) == case_hash(load_scene(TANK), run)
+    assert case_hash(load_scene(TANK, {"time.cfl": 0.8}), run) == case_hash(load_scene(TANK), run)
     assert case_hash(load_scene(TANK, {"time.end": 0.5}), run) != case_hash(load_scene(TANK), run)
     with pytest.warns(UserWarning, match="1 of 2 combinations"):
         merged = load_sweep(write_sweep(tmp_path / "m.toml", {"time.cfl": "[0.4, 0.4]"}))

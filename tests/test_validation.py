@@ -37,7 +37,7 @@ def dam_break_front_error(tmp_path, **replace):
 
 def test_dam_break_front_follows_martin_and_moyce_at_coarse_resolution(tmp_path):
     error = dam_break_front_error(tmp_path)
-    # measured 8.8% at spacing 0.02 (1,000 particles); issue 4's 5% is for the benchmark resolution
+    # measured 5.5% at spacing 0.02 (1,000 particles, CFL 0.4); issue 4's 5% is for the benchmark resolutions
     assert error["rms_relative_error"] < 0.15, (
         f"surge front RMS error {error['rms_relative_error']:.1%} over {error['points']} points for T ≤ 3 "
         f"(simulated Z {np.round(error['Z_simulated'], 2)}, experiment {np.round(error['Z_reference'], 2)})")

@@ -93,7 +93,7 @@ SCHEMA = {
                 "smoothing_ratio": (_POSITIVE, 2.0), "artificial_viscosity": (_NONNEG, 0.05),
                 "formulation": ((lambda v: v in ("consistent", "muller"), 'one of "consistent", "muller"'),
                                 "consistent")},
-    "time": {"end": (_POSITIVE, 1.0), "output_rate": (_POSITIVE, 30.0), "dt": (_POSITIVE, None), "cfl": (_POSITIVE, 0.4)},
+    "time": {"end": (_POSITIVE, 1.0), "output_rate": (_POSITIVE, 30.0), "dt": (_POSITIVE, None), "cfl": (_POSITIVE, 0.8)},
     "output": {"path": (_STRING, None)},
 }
 _REQUIRED = {"scene": ("particle_spacing",), "object": ("mesh",), "fluid": ("min", "max")}

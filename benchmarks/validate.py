@@ -3,6 +3,7 @@
     python benchmarks/validate.py --device cpu --spacings 0.02,0.01           # the 2-core CPU
     python benchmarks/validate.py --device cuda --spacings 0.01,0.005,0.0025  # finer, on a GPU
     python benchmarks/validate.py --device cuda --sound-factor 40              # a stiffer fluid: c0 = 40 √(2gH)
+    python benchmarks/validate.py --device cuda --density continuity           # the continuity equation's density
 
 Writes benchmarks/results/validate-<device>.json and prints a table.
 """
@@ -29,11 +30,15 @@ from simulator.run import run_scene  # noqa: E402
 CURVES = ROOT / "tests/data/validation"
 
 
-def sound_speed(factor, column_height: float) -> dict:
-    """The scene replacement that sets c0 = factor × √(2 g H) (none for factor None: the scene derives 10 ×)."""
-    if factor is None:
-        return {}
-    return {"[physics]": f"[physics]\nsound_speed = {factor * math.sqrt(2 * 9.81 * column_height)!r}"}
+def physics(sound_factor, density, column_height: float) -> dict:
+    """The scene replacement for [physics]: c0 = sound_factor × √(2 g H) (None: the scene derives 10 ×) and the
+    density model (None: the scene's, summation)."""
+    lines = []
+    if sound_factor is not None:
+        lines.append(f"sound_speed = {sound_factor * math.sqrt(2 * 9.81 * column_height)!r}")
+    if density is not None:
+        lines.append(f'density = "{density}"')
+    return {"[physics]": "\n".join(["[physics]", *lines])} if lines else {}
 
 
 def variant(directory: Path, name: str, **replace) -> Path:
@@ -86,6 +91,8 @@ def main():
     parser.add_argument("--tank-end", type=float, default=10.0, help="simulated seconds of the tank (0: none)")
     parser.add_argument("--sound-factor", type=float, default=None,
                         help="c0 = F √(2 g H) in every run (default: the scenes' own, F = 10)")
+    parser.add_argument("--density", choices=("summation", "continuity"), default=None,
+                        help="the density model in every run (default: the scenes' own, summation)")
     parser.add_argument("--out", type=Path, default=None)
     args = parser.parse_args()
     wp.init()
@@ -93,9 +100,10 @@ def main():
     rows = []
     warnings.simplefilter("ignore")
     report = {"device": device, "card": wp.get_device(device).name, "warp": wp.__version__,
-              "date": time.strftime("%Y-%m-%d"), "sound_factor": args.sound_factor or 10.0, "rows": rows}
-    stiffer = f"-c{args.sound_factor:g}" if args.sound_factor else ""
-    out = args.out or ROOT / "benchmarks/results" / f"validate-{device.split(':')[0]}{stiffer}.json"
+              "date": time.strftime("%Y-%m-%d"), "sound_factor": args.sound_factor or 10.0,
+              "density": args.density or "summation", "rows": rows}
+    variant_name = (f"-c{args.sound_factor:g}" if args.sound_factor else "") + (f"-{args.density}" if args.density else "")
+    out = args.out or ROOT / "benchmarks/results" / f"validate-{device.split(':')[0]}{variant_name}.json"
 
     def save():  # after every case: a run cut short keeps what it measured
         out.write_text(json.dumps(report, indent=1))
@@ -103,14 +111,14 @@ def main():
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         for spacing in (float(s) for s in args.spacings.split(",") if s.strip()):
-            row = dam_break(tmp, spacing, device, **sound_speed(args.sound_factor, 0.4))
+            row = dam_break(tmp, spacing, device, **physics(args.sound_factor, args.density, 0.4))
             rows.append(row)
             save()
             errs = ", ".join(f"{k[-12:]} {v['rms_relative_error']:.1%}" for k, v in row["front_error"].items())
             print(f"dam_break s={spacing} n={row['particles']}: front RMS {errs}; max density error "
                   f"{row['max_density_error']:.1%} ({row['wall_s']:.0f} s)", flush=True)
         if args.tank_end > 0:  # 0: dam break only
-            row = tank(tmp, args.tank_spacing, args.tank_end, device, **sound_speed(args.sound_factor, 0.3))
+            row = tank(tmp, args.tank_spacing, args.tank_end, device, **physics(args.sound_factor, args.density, 0.3))
             rows.append(row)
             save()
             p = row["final_profile"]

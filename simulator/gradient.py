@@ -1,7 +1,7 @@
 """The pressure gradient's correction on the device: measured on the fluid's own arrangement once per call of
 `measure` (the solver calls it once a frame), read by the acceleration kernels from `scale` (gradient_kernels.py
 says why). Once a frame, not every step: the arrangement changes slowly, and a step then costs what it cost
-before (the measurement walks the neighbours once more: ~10% of a step, were it every step)."""
+before (the measurement walks the neighbours once more, about what the density pass costs)."""
 
 from __future__ import annotations
 
@@ -19,6 +19,7 @@ class GradientCalibration:
         self.constants = constants
         self.n = n
         self.device = device
+        self.lattice_scale = params.gradient_scale
         self.scale = wp.array([params.gradient_scale], dtype=float, device=device)
         self.trace = wp.full(n, -1.0, dtype=float, device=device)
         self.totals = wp.zeros(2, dtype=float, device=device)
@@ -33,7 +34,8 @@ class GradientCalibration:
         self.totals.zero_()
         wp.launch(gk.sum_full_support_trace, dim=(self.n + gk.TRACE_CHUNK - 1) // gk.TRACE_CHUNK,
                   device=self.device, inputs=[self.trace, self.n], outputs=[self.totals])
-        wp.launch(gk.calibrate_gradient, dim=1, device=self.device, inputs=[self.totals], outputs=[self.scale])
+        wp.launch(gk.calibrate_gradient, dim=1, device=self.device, inputs=[self.totals, self.lattice_scale],
+                  outputs=[self.scale])
 
     def value(self) -> float:
         return float(self.scale.numpy()[0])

@@ -24,6 +24,9 @@ support_sums = wp.types.vector(length=5, dtype=float)
 #: deeper)
 FULL_SUPPORT_DENSITY = wp.constant(0.9)
 FULL_SUPPORT_GRADIENT = wp.constant(0.05)
+#: the fewest full-support particles a measurement needs, and how far it may move the scale from the lattice's
+MIN_FULL_SUPPORT = wp.constant(32)
+MAX_CHANGE = wp.constant(0.1)
 #: particles per thread of `sum_full_support_trace`: few atomics on one address even at 10⁶ particles
 TRACE_CHUNK = wp.constant(256)
 
@@ -119,12 +122,12 @@ def measure_trace_sorted(x: wp.array(dtype=wp.vec3), cell_start: wp.array(dtype=
 
 @wp.kernel
 def sum_full_support_trace(trace: wp.array(dtype=float), n: int, totals: wp.array(dtype=float)):
-    """totals += (Σ trace, count) over the particles with a full support (trace ≥ 0), TRACE_CHUNK per thread."""
+    """totals += (Σ trace, count) over the particles with a full support (trace > 0), TRACE_CHUNK per thread."""
     first = wp.tid() * TRACE_CHUNK
     total = float(0.0)
     count = float(0.0)
     for i in range(first, wp.min(first + TRACE_CHUNK, n)):
-        if trace[i] >= 0.0:
+        if trace[i] > 0.0:
             total += trace[i]
             count += 1.0
     wp.atomic_add(totals, 0, total)
@@ -132,7 +135,10 @@ def sum_full_support_trace(trace: wp.array(dtype=float), n: int, totals: wp.arra
 
 
 @wp.kernel
-def calibrate_gradient(totals: wp.array(dtype=float), pressure_scale: wp.array(dtype=float)):
-    """pressure_scale = 3 / mean trace of the full-support particles (one thread); kept where none has one."""
-    if totals[1] > 0.0:
-        pressure_scale[0] = 3.0 * totals[1] / totals[0]
+def calibrate_gradient(totals: wp.array(dtype=float), lattice_scale: float, pressure_scale: wp.array(dtype=float)):
+    """pressure_scale = 3 / mean trace of the full-support particles (one thread), kept where fewer than
+    MIN_FULL_SUPPORT have one (a splash), and held within MAX_CHANGE of the lattice's value: settled arrangements
+    measure within 3% of it, so a larger change is a sample too odd to trust."""
+    if totals[1] >= float(MIN_FULL_SUPPORT) and totals[0] > 0.0:
+        scale = 3.0 * totals[1] / totals[0]
+        pressure_scale[0] = wp.clamp(scale, lattice_scale * (1.0 - MAX_CHANGE), lattice_scale * (1.0 + MAX_CHANGE))

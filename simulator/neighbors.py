@@ -50,6 +50,15 @@ def reorder_by_cell(cell: wp.array(dtype=wp.int32), rank: wp.array(dtype=wp.int3
 
 
 @wp.kernel
+def reorder_values_by_cell(cell: wp.array(dtype=wp.int32), rank: wp.array(dtype=wp.int32),
+                           cell_start: wp.array(dtype=wp.int32), value: wp.array(dtype=float),
+                           value_out: wp.array(dtype=float)):
+    """One more per-particle value moved as `reorder_by_cell` moved the state (a carried density)."""
+    i = wp.tid()
+    value_out[cell_start[cell[i]] + rank[i]] = value[i]
+
+
+@wp.kernel
 def finish_cell_ranges(cell_start: wp.array(dtype=wp.int32), counts: wp.array(dtype=wp.int32),
                        cell_end: wp.array(dtype=wp.int32)):
     c = wp.tid()
@@ -119,6 +128,11 @@ class SortedCells:
         wp.launch(reorder_by_cell, dim=n, device=self.device,
                   inputs=[self.cell, self.rank, self.cell_start, x, v, ids], outputs=[x_out, v_out, ids_out])
         return True
+
+    def reorder(self, value, value_out):
+        """Moves a per-particle float array as the last `build` moved the state."""
+        wp.launch(reorder_values_by_cell, dim=value.shape[0], device=self.device,
+                  inputs=[self.cell, self.rank, self.cell_start, value], outputs=[value_out])
 
     def arrays(self):
         return self.cell_start, self.cell_end

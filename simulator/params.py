@@ -25,6 +25,7 @@ class SimParams:
     "muller" (sph_kernels.py says how they differ). gradient_scale: the lattice correction of the pressure
     gradient (`gradient_scale`; 1 for "muller", which is kept as the paper writes it), where "consistent" starts:
     it measures the correction on the fluid's own arrangement once a frame (gradient_kernels.py).
+    density: "summation" (the paper's Σ m W each step) or "continuity" (integrated, continuity_kernels.py).
     gravity: [m/s²]. dt: time step [s]. dt_limit: the CFL/force/viscous bound [s].
     fixed_dt: whether the scene fixed dt. frame_dt: simulated time between output frames [s]. end_time [s].
     column_height: H [m], the tallest fluid column above the lowest point, which sets the expected speed √(2gH).
@@ -48,6 +49,7 @@ class SimParams:
     artificial_viscosity: float
     formulation: str
     gradient_scale: float
+    density: str = "summation"
 
     def as_dict(self) -> dict:
         return dataclasses.asdict(self)
@@ -126,7 +128,7 @@ def derive(scene, domain_lower: np.ndarray) -> SimParams:
                      gravity=tuple(gravity.tolist()), dt=min(dt, frame_dt), dt_limit=dt_limit,
                      fixed_dt=timing["dt"] is not None, frame_dt=frame_dt, end_time=timing["end"],
                      column_height=column, cfl=timing["cfl"], artificial_viscosity=physics["artificial_viscosity"], formulation=formulation,
-                     gradient_scale=scale)
+                     gradient_scale=scale, density=physics["density"])
 
 
 def _corners(lower, upper):

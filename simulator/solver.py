@@ -11,6 +11,7 @@ import numpy as np
 import warp as wp
 
 from . import collision_kernels as ck
+from . import continuity_kernels as dk
 from . import sph_kernels as sk
 from .gradient import GradientCalibration
 from .neighbors import make_cell_grid, make_neighbors
@@ -99,14 +100,19 @@ class Solver:
         self.x = [wp.array(x, dtype=wp.vec3, device=dev), wp.empty(self.n, dtype=wp.vec3, device=dev)]
         self.v = [wp.array(v, dtype=wp.vec3, device=dev), wp.empty(self.n, dtype=wp.vec3, device=dev)]
         self.ids = [wp.array(np.arange(self.n, dtype=np.int32), device=dev), wp.empty(self.n, dtype=wp.int32, device=dev)]
-        self.rho = wp.zeros(self.n, dtype=float, device=dev)
+        # summation: one density array, recomputed each step; continuity: carried with the state (a buffer per
+        # state buffer, starting at ρ0) and integrated
+        self.continuity = params.density == "continuity"
+        self.rho_buf = [wp.full(self.n, params.rest_density, dtype=float, device=dev) for _ in range(1 + self.continuity)]
+        self.rho = self.rho_buf[0]
+        self.rate = wp.zeros(self.n if self.continuity else 0, dtype=float, device=dev)
         self.gradient = GradientCalibration(params, self.constants, self.n, dev)
         self.acc = wp.zeros(self.n, dtype=wp.vec3, device=dev)
         self.contacts = wp.zeros(1, dtype=wp.int32, device=dev)
         self.diag_float = wp.zeros(3, dtype=float, device=dev)
         self.diag_int = wp.zeros(2, dtype=wp.int32, device=dev)
         self.cur = 0  # which of the two buffers holds the state
-        self._graph = None
+        self._graphs = {}  # (dt, starting buffer) -> (graph or None, buffer its last step listed)
         self.steps_done = 0
         self._update_density()
 
@@ -116,12 +122,17 @@ class Solver:
         a, b = self.cur, 1 - self.cur
         # ids[0] always holds the original index of each slot of the current state
         if self.neighbors.build(self.x[a], self.v[a], self.ids[0], self.x[b], self.v[b], self.ids[1]):
+            if self.continuity:
+                self.neighbors.reorder(self.rho_buf[a], self.rho_buf[b])
             a = b  # the sorted state is in b now
             self.ids[0], self.ids[1] = self.ids[1], self.ids[0]
         lists = self.neighbors.arrays()
-        density = sk.compute_density_linked if self.neighbors.name == "linked" else sk.compute_density_sorted
-        wp.launch(density, dim=self.n, device=self.device,
-                  inputs=[self.x[a], *lists, self.cells, self.constants, *self.wall.ranges()], outputs=[self.rho])
+        if self.continuity:
+            self.rho = self.rho_buf[a]
+        else:
+            density = sk.compute_density_linked if self.neighbors.name == "linked" else sk.compute_density_sorted
+            wp.launch(density, dim=self.n, device=self.device,
+                      inputs=[self.x[a], *lists, self.cells, self.constants, *self.wall.ranges()], outputs=[self.rho])
         self.wall.update(self.x[a], self.neighbors)
         self.listed = a  # the buffer the neighbour lists were built for
         return a
@@ -155,6 +166,13 @@ class Solver:
         elif self.collision == "point":
             wp.launch(ck.point_sample_collide, dim=n, device=dev, inputs=[self.x[b], self.x[a], self.v[b], self.field],
                       outputs=[self.contacts])
+        if self.continuity:  # with the velocities after the kick (continuity_kernels.py says why)
+            rate = dk.compute_density_rate_linked if self.neighbors.name == "linked" else dk.compute_density_rate_sorted
+            wp.launch(rate, dim=n, device=dev, inputs=[self.x[a], self.v[b], *lists, g, c, *self.wall.ranges()],
+                      outputs=[self.rate])
+            wp.launch(dk.integrate_density, dim=n, device=dev, inputs=[self.rho_buf[a], self.rate, dt],
+                      outputs=[self.rho_buf[b]])
+            self.rho = self.rho_buf[b]
         self.cur = b
 
     def _pair(self, dt: float):
@@ -169,11 +187,16 @@ class Solver:
             self._measure_gradient()
         pairs, odd = divmod(steps, 2)
         if pairs and use_graph and self.device.is_cuda:
-            if self._graph is None or self._graph_dt != dt:
-                self._graph = self._capture(dt)
-            if self._graph is not None:
+            # a graph replays the buffers it was captured on; with linked lists each step flips the buffer that
+            # holds the state, so after an odd step the other graph is needed
+            key = (dt, self.cur)
+            if key not in self._graphs:
+                self._graphs[key] = (self._capture(dt), self.listed)
+            graph, listed = self._graphs[key]
+            if graph is not None:
                 for _ in range(pairs):
-                    wp.capture_launch(self._graph)
+                    wp.capture_launch(graph)
+                self.listed = listed
                 pairs = 0
         for _ in range(pairs):
             self._pair(dt)
@@ -182,7 +205,6 @@ class Solver:
         self.steps_done += steps
 
     def _capture(self, dt: float):
-        self._graph_dt = dt
         try:
             with wp.ScopedCapture(device=self.device) as capture:
                 self._pair(dt)

@@ -147,6 +147,8 @@ def test_cli_runs_a_scene_and_prints_json(tmp_path):
     ("[time]\nend = 0.5", 6, "unknown key 'ned'"),
     ("[physics]\nrest_density = -3", 6, "rest_density = -3"),
     ("[[fluid]]\nmin = [5.0, 5.0, 5.0]\nmax = [6.0, 6.0, 6.0]", 6, "no fluid particle can start"),
+    ("[physics]\ndensity = \"continuity\"\nformulation = \"muller\"", 6, 'needs formulation = "consistent"'),
+    ("[physics]\ndensity = \"integral\"", 6, 'density = \'integral\' is not one of "summation", "continuity"'),
 ])
 def test_cli_user_errors(tmp_path, edit, code, message):
     scene = tmp_path / "s.toml"
@@ -156,6 +158,8 @@ def test_cli_user_errors(tmp_path, edit, code, message):
             base = base.replace("end = 0.5", "ned = 0.5")
         elif "rest_density" in edit:
             base = base.replace("rest_density = 1000.0", "rest_density = -3")
+        elif "density =" in edit:
+            base = base.replace("[physics]", edit)
         else:
             base = base.replace("min = [0.0, 0.0, 0.0]\nmax = [0.2, 0.4, 0.1]", "min = [5.0, 5.0, 5.0]\nmax = [6.0, 6.0, 6.0]")
         scene.write_text(base)

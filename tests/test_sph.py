@@ -205,12 +205,14 @@ def test_gradient_calibration_reproduces_the_lattice_value_and_skips_the_surface
     p = SimParams(spacing=s, h=h, mass=m, rest_density=rho0, stiffness=100.0, sound_speed=10.0, viscosity=0.0,
                   gravity=(0.0, 0.0, 0.0), dt=1e-4, dt_limit=1e-4, fixed_dt=True, frame_dt=0.01, end_time=1.0,
                   column_height=0.1, cfl=0.4, artificial_viscosity=0.0, formulation="consistent",
-                  gradient_scale=1.0)  # a wrong start value: the measured one must replace it
+                  gradient_scale=scale)
     x = lattice((0.1, 0.1, 0.1), (0.26, 0.26, 0.26), s)  # 8³ particles, far from the walls
     free = np.zeros(18 * 18 * 3, np.uint8)
     solver = Solver(p, x, np.zeros_like(x), free, (18, 18, 18), (0, 0, 0), s, (np.zeros(3), np.full(3, 0.36)),
                     neighbors=method, device="cpu")
-    measured = float(solver.gradient.value())
+    solver.gradient.scale.fill_(1.05 * scale)  # a wrong value: the measurement must replace it
+    solver._measure_gradient()
+    measured = solver.gradient.value()
     assert measured == pytest.approx(scale, rel=1e-4), f"calibrated {measured}, lattice value {scale}"
     order = solver.ids[0].numpy() if solver.neighbors.reorders else np.arange(solver.n)
     trace = np.empty(solver.n)
@@ -218,3 +220,34 @@ def test_gradient_calibration_reproduces_the_lattice_value_and_skips_the_surface
     inside = np.min(np.minimum(x - 0.1, 0.26 - x), axis=1)  # distance to the block's faces
     assert np.all(trace[inside >= h - 1e-6] >= 0), "a particle h inside the block was taken for a surface one"
     assert np.all(trace[inside < 0.5 * s + 1e-6] < 0), "an outer-layer particle was counted as full support"
+
+
+def _falling_block(density, x, v, method="sorted"):
+    s, h, rho0, k, dt = 0.02, 0.04, 1000.0, 400.0, 2e-4
+    m = lattice_mass(s, h, rho0)
+    p = SimParams(spacing=s, h=h, mass=m, rest_density=rho0, stiffness=k, sound_speed=k**0.5, viscosity=1e-3,
+                  gravity=(0.0, -9.81, 0.0), dt=dt, dt_limit=dt, fixed_dt=True, frame_dt=0.01, end_time=1.0,
+                  column_height=0.1, cfl=0.4, artificial_viscosity=0.05, formulation="consistent",
+                  gradient_scale=gradient_scale(s, h, m, rho0), density=density)
+    free = np.zeros(12 * 12 * 2, np.uint8)
+    return Solver(p, x, v, free, (12, 12, 12), (0, 0, 0), s, (np.zeros(3), np.full(3, 0.24)), neighbors=method,
+                  device="cpu")
+
+
+@pytest.mark.parametrize("method", ["sorted", "linked"])
+def test_continuity_density_changes_as_the_summation_would(method):
+    """dρ/dt = Σ m v_ij · ∇W is the time derivative of Σ m W: a block slumping onto the floor for 200 steps
+    changes each particle's integrated density as its summation density changes between the two states (measured:
+    within 3% of the largest change), although it starts from ρ0 where the summation counts missing neighbours."""
+    x0 = lattice((0.02, 0.0, 0.02), (0.18, 0.16, 0.18), 0.02)
+    solver = _falling_block("continuity", x0, np.zeros_like(x0), method)
+    assert np.all(solver.state()[2] == 1000.0), "the integrated density starts at ρ0"
+    solver.advance(200, solver.params.dt)
+    x, v, rho = solver.state()
+    before = _falling_block("summation", x0, np.zeros_like(x0)).state()[2]
+    after = _falling_block("summation", x, v).state()[2]
+    change, integrated = after - before, rho - 1000.0
+    assert np.abs(change).max() > 5.0, f"the block barely compressed ({np.abs(change).max():.2f} kg/m³): no test"
+    worst = np.abs(integrated - change).max()
+    assert worst < 0.1 * np.abs(change).max(), (f"integrated and summed density changes differ by up to "
+                                                 f"{worst:.2f} kg/m³ (largest change {np.abs(change).max():.2f})")

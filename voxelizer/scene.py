@@ -92,7 +92,9 @@ SCHEMA = {
                 "stiffness": (_POSITIVE, None), "sound_speed": (_POSITIVE, None),
                 "smoothing_ratio": (_POSITIVE, 2.0), "artificial_viscosity": (_NONNEG, 0.05),
                 "formulation": ((lambda v: v in ("consistent", "muller"), 'one of "consistent", "muller"'),
-                                "consistent")},
+                                "consistent"),
+                "density": ((lambda v: v in ("summation", "continuity"), 'one of "summation", "continuity"'),
+                            "summation")},
     "time": {"end": (_POSITIVE, 1.0), "output_rate": (_POSITIVE, 30.0), "dt": (_POSITIVE, None), "cfl": (_POSITIVE, 0.8)},
     "output": {"path": (_STRING, None)},
 }
@@ -254,11 +256,15 @@ def scene_from_dict(raw: dict, path, text: str | None = None) -> Scene:
             raise SceneError(f"{where}: fluid {n + 1}: min {block['min']} must be below max {block['max']} on every axis")
         blocks.append(FluidBlock(tuple(block["min"]), tuple(block["max"]), tuple(block["velocity"])))
     domain = scene["domain"]
+    physics = _section(raw.get("physics", {}), "physics", where)
+    if physics["density"] == "continuity" and physics["formulation"] == "muller":
+        raise SceneError(f"{where}: [physics] density = \"continuity\" needs formulation = \"consistent\" (the "
+                         "paper's poly6 density has no matching rate); allowed with \"muller\": \"summation\"")
     return Scene(
         path=path, text=text if text is not None else to_toml(raw), name=scene["name"] or path.stem,
         particle_spacing=float(scene["particle_spacing"]),
         voxel_size=scene["voxel_size"], domain=(tuple(domain["min"]), tuple(domain["max"])) if domain else None,
         objects=tuple(objects), fluid=tuple(blocks),
-        physics=_section(raw.get("physics", {}), "physics", where), time=_section(raw.get("time", {}), "time", where),
+        physics=physics, time=_section(raw.get("time", {}), "time", where),
         output=_section(raw.get("output", {}), "output", where),
     )

@@ -1,0 +1,92 @@
+"""Density by the continuity equation (physics.density = "continuity"): dρ_i/dt = Σ_j m (v_i − v_j) · ∇W_ij, and
+the walls' share Σ_b m_b v_i · ∇W_ib (samples at rest), instead of the paper's summation Σ_j m W_ij.
+
+Why: the summation counts neighbours, and a particle at a free surface has fewer, so the top layers carry no
+pressure until they pack denser than the bulk: in the tank at rest the surface ends 0.3 spacings low and the
+pressure below it reads +2 … +5% against the depth (benchmarks/README.md). The continuity equation is the time
+derivative of the same sum, so it changes density exactly as the summation would, but it starts from ρ0 and never
+counts the missing neighbours: the top layer keeps the lattice's spacing. What it gives up: the density is carried
+(sorted with the particles) and integrated, so errors accumulate instead of being recomputed each step.
+
+The rate is taken with the velocities after the kick (v^{n+1}, at the positions the neighbour lists hold): the
+density then advances like the positions do (symplectic Euler); with the velocities before it the acoustic
+oscillation between pressure and density grows every step (forward Euler) and the tank blows up within 0.1 s.
+"""
+
+import warp as wp
+
+from .sph_kernels import CELL_REACH, CellGrid, Constants, cell_index, cell_of, grad_w_spiky
+
+
+@wp.func
+def wall_compression(xi: wp.vec3, vi: wp.vec3, wall_x: wp.array(dtype=wp.vec3), wall_start: wp.array(dtype=wp.int32),
+                     wall_end: wp.array(dtype=wp.int32), g: CellGrid, c: Constants) -> float:
+    """Σ_b m_b v_i · ∇W_ib over the wall samples within h (they are at rest)."""
+    ci = cell_of(xi, g)
+    total = float(0.0)
+    for dx in range(-CELL_REACH, CELL_REACH + 1):
+        for dy in range(-CELL_REACH, CELL_REACH + 1):
+            cx = ci[0] + dx
+            cy = ci[1] + dy
+            if cx >= 0 and cx < g.dims[0] and cy >= 0 and cy < g.dims[1]:
+                first = cell_index(wp.vec3i(cx, cy, wp.max(ci[2] - CELL_REACH, 0)), g)
+                last = cell_index(wp.vec3i(cx, cy, wp.min(ci[2] + CELL_REACH, g.dims[2] - 1)), g)
+                for b in range(wall_start[first], wall_end[last]):
+                    d = xi - wall_x[b]
+                    total += wp.dot(vi, grad_w_spiky(d, wp.length(d), c))
+    return c.boundary_mass * total
+
+
+@wp.kernel
+def compute_density_rate_sorted(x: wp.array(dtype=wp.vec3), v: wp.array(dtype=wp.vec3),
+                                cell_start: wp.array(dtype=wp.int32), cell_end: wp.array(dtype=wp.int32),
+                                g: CellGrid, c: Constants, wall_x: wp.array(dtype=wp.vec3),
+                                wall_start: wp.array(dtype=wp.int32), wall_end: wp.array(dtype=wp.int32),
+                                rate: wp.array(dtype=float)):
+    i = wp.tid()
+    xi = x[i]
+    vi = v[i]
+    ci = cell_of(xi, g)
+    total = float(0.0)
+    for dx in range(-CELL_REACH, CELL_REACH + 1):
+        for dy in range(-CELL_REACH, CELL_REACH + 1):
+            cx = ci[0] + dx
+            cy = ci[1] + dy
+            if cx >= 0 and cx < g.dims[0] and cy >= 0 and cy < g.dims[1]:
+                first = cell_index(wp.vec3i(cx, cy, wp.max(ci[2] - CELL_REACH, 0)), g)
+                last = cell_index(wp.vec3i(cx, cy, wp.min(ci[2] + CELL_REACH, g.dims[2] - 1)), g)
+                for j in range(cell_start[first], cell_end[last]):
+                    d = xi - x[j]
+                    total += wp.dot(vi - v[j], grad_w_spiky(d, wp.length(d), c))  # zero for j = i
+    rate[i] = c.mass * total + wall_compression(xi, vi, wall_x, wall_start, wall_end, g, c)
+
+
+@wp.kernel
+def compute_density_rate_linked(x: wp.array(dtype=wp.vec3), v: wp.array(dtype=wp.vec3),
+                                head: wp.array(dtype=wp.int32), next_in_cell: wp.array(dtype=wp.int32),
+                                g: CellGrid, c: Constants, wall_x: wp.array(dtype=wp.vec3),
+                                wall_start: wp.array(dtype=wp.int32), wall_end: wp.array(dtype=wp.int32),
+                                rate: wp.array(dtype=float)):
+    i = wp.tid()
+    xi = x[i]
+    vi = v[i]
+    ci = cell_of(xi, g)
+    total = float(0.0)
+    for dx in range(-CELL_REACH, CELL_REACH + 1):
+        for dy in range(-CELL_REACH, CELL_REACH + 1):
+            for dz in range(-CELL_REACH, CELL_REACH + 1):
+                cj = wp.vec3i(ci[0] + dx, ci[1] + dy, ci[2] + dz)
+                if cj[0] >= 0 and cj[0] < g.dims[0] and cj[1] >= 0 and cj[1] < g.dims[1] and cj[2] >= 0 and cj[2] < g.dims[2]:
+                    j = head[cell_index(cj, g)]
+                    while j >= 0:
+                        d = xi - x[j]
+                        total += wp.dot(vi - v[j], grad_w_spiky(d, wp.length(d), c))
+                        j = next_in_cell[j]
+    rate[i] = c.mass * total + wall_compression(xi, vi, wall_x, wall_start, wall_end, g, c)
+
+
+@wp.kernel
+def integrate_density(rho: wp.array(dtype=float), rate: wp.array(dtype=float), dt: float,
+                      rho_new: wp.array(dtype=float)):
+    i = wp.tid()
+    rho_new[i] = rho[i] + rate[i] * dt

@@ -6,6 +6,7 @@
 from __future__ import annotations
 
 import json
+import sys
 from pathlib import Path
 
 import matplotlib
@@ -15,6 +16,8 @@ import matplotlib.pyplot as plt  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent
 RESULTS, CHARTS = ROOT / "results", ROOT / "charts"
+sys.path.insert(0, str(ROOT.parent))
+from voxelizer.scene import SCHEMA  # noqa: E402  (the defaults the charts mark)
 
 
 def pareto(points):
@@ -136,7 +139,8 @@ def main():
             dragons = report.get("dragons", [])
             failed = [f"{r['cfl']:g}" for r in dragons if r["diverged"]]
             note = f"\ndragons_dam_break ({report['card']}): diverged at CFL {', '.join(failed)}" if failed else ""
-            dam_break_chart(report, "cfl", "cfl", "CFL", report["default_cfl"], CHARTS / "cfl.png", note)
+            # the star marks today's default (SCHEMA), which may differ from the one the sweep ran with
+            dam_break_chart(report, "cfl", "cfl", "CFL", SCHEMA["time"]["cfl"][1], CHARTS / "cfl.png", note)
             made.append(f"cfl.png ({tradeoffs.name})")
         if "sound" in report:
             dam_break_chart(report, "sound", "sound_factor", "c0/√(2gH) =", report["default_sound_factor"],

@@ -73,6 +73,7 @@ def dragons_sweep(directory: Path, device: str, end: float, factors=CFL_FACTORS)
     rows = []
     for cfl in factors:
         scene = directory / f"dragons_{cfl:g}.toml"
+        assert "end = 5.0" in text, "dragons_dam_break.toml changed: update the replacement"
         scene.write_text(text.replace("end = 5.0", f"end = {end}\ncfl = {cfl}"))
         try:
             s = run_scene(scene, output=directory / f"dragons_{cfl:g}.h5", device=device, cache_directory=directory / "cache")

@@ -226,3 +226,21 @@ def test_cpu_and_cuda_agree(tmp_path):
     except Exception as exc:  # GPU machines without the CPU compiler cannot run both
         pytest.skip(f"cannot run both devices in one process: {exc}")
     assert np.abs(states[0][0] - states[1][0]).max() < 1e-4
+
+
+@pytest.mark.skipif(not wp.is_cuda_available(), reason="no CUDA device here")
+@pytest.mark.parametrize("neighbors", ["sorted", "linked"])
+@pytest.mark.parametrize("density", ["summation", "continuity"])
+def test_cuda_graphs_replay_what_plain_launches_do_with_odd_step_counts(tmp_path, neighbors, density):
+    """A graph replays the buffers it was captured on; linked lists flip the state's buffer every step, so after an
+    odd step count the other graph must be used (the run loop's frames are often odd: 35 steps in dragons_dam_break)."""
+    scene = tmp_path / "dam.toml"
+    scene.write_text((SCENES / "dam_break.toml").read_text().replace("[physics]", f'[physics]\ndensity = "{density}"'))
+    states = []
+    for graph in (True, False):
+        setup = prepare(scene, device="cuda:0", neighbors=neighbors, cache_directory=tmp_path / "c")
+        for steps in (3, 4, 5, 3):
+            setup.solver.advance(steps, setup.dt, use_graph=graph)
+        states.append(setup.solver.state())
+    assert np.abs(states[0][0] - states[1][0]).max() < 1e-6, "graph replay and plain launches part ways"
+    assert np.abs(states[0][2] - states[1][2]).max() < 1e-3

@@ -205,12 +205,15 @@ class Solver:
         self.steps_done += steps
 
     def _capture(self, dt: float):
+        # capturing records the launches without running them, but the Python side of the two steps runs: a pair
+        # brings it back to where it started, a capture that fails half-way must be undone
+        saved = (self.cur, self.listed, self.rho, list(self.ids))
         try:
             with wp.ScopedCapture(device=self.device) as capture:
                 self._pair(dt)
-            # capturing recorded the launches without running them
             return capture.graph
         except Exception:  # capture unsupported here (driver, allocator): plain launches work the same
+            self.cur, self.listed, self.rho, self.ids = saved
             return None
 
     def diagnostics(self) -> dict:

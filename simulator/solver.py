@@ -112,7 +112,8 @@ class Solver:
         self.diag_float = wp.zeros(3, dtype=float, device=dev)
         self.diag_int = wp.zeros(2, dtype=wp.int32, device=dev)
         self.cur = 0  # which of the two buffers holds the state
-        self._graphs = {}  # (dt, starting buffer) -> (graph or None, buffer its last step listed)
+        self._ids_home = self.ids[0]  # the sort swaps the id arrays every step: which one is ids[0] names a state
+        self._graphs = {}  # (dt, starting buffers) -> (graph or None, buffer its last step listed)
         self.steps_done = 0
         self._update_density()
 
@@ -187,9 +188,9 @@ class Solver:
             self._measure_gradient()
         pairs, odd = divmod(steps, 2)
         if pairs and use_graph and self.device.is_cuda:
-            # a graph replays the buffers it was captured on; with linked lists each step flips the buffer that
-            # holds the state, so after an odd step the other graph is needed
-            key = (dt, self.cur)
+            # a graph replays the buffers it was captured on, and an odd step leaves the state in others: with
+            # linked lists the state's buffer flips every step, with the sort the two id arrays swap
+            key = (dt, self.cur, self.ids[0] is self._ids_home)
             if key not in self._graphs:
                 self._graphs[key] = (self._capture(dt), self.listed)
             graph, listed = self._graphs[key]

@@ -232,14 +232,15 @@ def test_cpu_and_cuda_agree(tmp_path):
 @pytest.mark.parametrize("neighbors", ["sorted", "linked"])
 @pytest.mark.parametrize("density", ["summation", "continuity"])
 def test_cuda_graphs_replay_what_plain_launches_do_with_odd_step_counts(tmp_path, neighbors, density):
-    """A graph replays the buffers it was captured on; linked lists flip the state's buffer every step, so after an
-    odd step count the other graph must be used (the run loop's frames are often odd: 35 steps in dragons_dam_break)."""
+    """A graph replays the buffers it was captured on; linked lists flip the state's buffer every step and the sort
+    swaps the id arrays, so after an odd step count another graph must be used (the run loop's frames are often
+    odd: 35 steps in dragons_dam_break). Compared in the original particle order, so swapped ids show too."""
     scene = tmp_path / "dam.toml"
     scene.write_text((SCENES / "dam_break.toml").read_text().replace("[physics]", f'[physics]\ndensity = "{density}"'))
     states = []
     for graph in (True, False):
         setup = prepare(scene, device="cuda:0", neighbors=neighbors, cache_directory=tmp_path / "c")
-        for steps in (3, 4, 5, 3):
+        for steps in (3, 41, 51, 33):  # enough steps for particles to change cells (the sort must reorder)
             setup.solver.advance(steps, setup.dt, use_graph=graph)
         states.append(setup.solver.state())
     assert np.abs(states[0][0] - states[1][0]).max() < 1e-6, "graph replay and plain launches part ways"

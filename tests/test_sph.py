@@ -238,7 +238,7 @@ def _falling_block(density, x, v, method="sorted"):
 def test_continuity_density_changes_as_the_summation_would(method):
     """dρ/dt = Σ m v_ij · ∇W is the time derivative of Σ m W: a block slumping onto the floor for 200 steps
     changes each particle's integrated density as its summation density changes between the two states (measured:
-    within 3% of the largest change), although it starts from ρ0 where the summation counts missing neighbours."""
+    within 3.3% of the largest change), although it starts from ρ0 where the summation counts missing neighbours."""
     x0 = lattice((0.02, 0.0, 0.02), (0.18, 0.16, 0.18), 0.02)
     solver = _falling_block("continuity", x0, np.zeros_like(x0), method)
     assert np.all(solver.state()[2] == 1000.0), "the integrated density starts at ρ0"

@@ -65,10 +65,10 @@ def test_tank_settles_to_hydrostatic_pressure(tmp_path, density):
     near_wall = np.mean([[b["near_wall"] for b in p["bands"]] for p in profiles], axis=0)
     surface = np.mean([p["surface"] for p in profiles])
     # measured over 1-2 s, spacing 0.02 (issue 4's targets: interior 2%, near walls 5%, surface 1%):
-    # summation: interior +3.0%, near walls +3.0%, surface ~0.296 m: the top layers pack denser (benchmarks/README.md);
+    # summation: interior +3.0%, near walls +3.5%, surface 0.2954 m: the top layers pack denser (benchmarks/README.md);
     # continuity: interior -0.4%, near walls -0.0%, surface 0.2990 m. Before: the lattice's gradient correction
     # instead of the calibrated one gave +5%; wall samples without a pressure of their own +18% near walls
-    bound = {"summation": (0.05, 0.05, 0.01), "continuity": (0.02, 0.05, 0.003)}[density]
+    bound = {"summation": (0.04, 0.05, 0.01), "continuity": (0.02, 0.05, 0.003)}[density]
     where = f"{density} density, mean over 1-2 s"
     assert np.abs(interior - 1).max() < bound[0], f"interior pressure / hydrostatic {interior} ({where})"
     assert np.abs(near_wall - 1).max() < bound[1], f"near-wall pressure / hydrostatic {near_wall} ({where})"

@@ -127,3 +127,35 @@ def test_particles_shot_at_the_dragon_never_enter_it(dragon, voxels_per_step):
         path.append(x.copy())
     assert contacts.numpy()[0] > len(starts) // 2, "most particles should have hit the dragon"
     assert crossings(grid, np.array(path)) == 0
+
+
+@wp.kernel
+def count_inside(x: wp.array(dtype=wp.vec3), f: ck.VoxelField, inside: wp.array(dtype=wp.int32)):
+    if ck.solid_at(x[wp.tid()], f):
+        wp.atomic_add(inside, 0, 1)
+
+
+def test_no_step_ends_inside_a_solid_voxel_over_random_fields_and_long_steps():
+    """200,000 steps of up to ~8 voxels each, from free voxels of a field 30% solid at random, with a voxel of
+    2.5 mm a metre from the origin (float32 positions, the voxel march in float64): none may end in a solid voxel,
+    as the frame diagnostics count them (the regime of voxels finer than the particle spacing, where one particle
+    was seen in a solid voxel in dragon_box: this does not reproduce it, so that cause is still open)."""
+    rng = np.random.default_rng(7)
+    shape, size, origin = (24, 24, 24), 0.0025, np.array([0.9, 1.1, -1.3])
+    solid = rng.random(shape) < 0.3
+    packed = np.frombuffer(fileformat.pack_bits(solid), np.uint8)
+    f = make_voxel_field(packed, shape, origin, size, "cpu")
+    free = np.argwhere(~solid)
+    cells = free[rng.integers(0, len(free), 200_000)]
+    start = (origin + (cells + 0.05 + 0.9 * rng.random((len(cells), 3))) * size).astype(np.float32)
+    step = (rng.normal(size=start.shape) * 3.0 * size).astype(np.float32)
+    dt = 1e-3
+    x_prev = wp.array(start, dtype=wp.vec3, device="cpu")
+    x_new = wp.array(start + step, dtype=wp.vec3, device="cpu")
+    v = wp.array(step / dt, dtype=wp.vec3, device="cpu")
+    contacts, inside = wp.zeros(1, dtype=wp.int32, device="cpu"), wp.zeros(1, dtype=wp.int32, device="cpu")
+    assert not np.any(solid[tuple(np.floor((start - origin) / size).astype(int).T)]), "starts must be free"
+    wp.launch(ck.collide, dim=len(start), inputs=[x_prev, x_new, v, dt, f], outputs=[contacts], device="cpu")
+    wp.launch(count_inside, dim=len(start), inputs=[x_new, f], outputs=[inside], device="cpu")
+    assert contacts.numpy()[0] > 10_000, "too few steps reached a solid to test anything"
+    assert inside.numpy()[0] == 0, f"{inside.numpy()[0]} of {len(start):,} steps ended inside a solid voxel"

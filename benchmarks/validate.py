@@ -58,12 +58,17 @@ def dam_break(directory: Path, spacing: float, device: str, end: float = 0.35, *
     out = directory / f"dam_{spacing}.h5"
     summary = run_scene(scene, output=out, device=device, cache_directory=directory / "cache")
     t, x, _, _ = analysis.read_run(out)
+    curves = sorted(CURVES.glob("martin_moyce*.csv"))
     fronts = analysis.surge_front(x)
-    errors = {c.stem: analysis.martin_moyce_error(t, fronts, 0.2, c) for c in sorted(CURVES.glob("martin_moyce*.csv"))}
+    errors = {c.stem: analysis.martin_moyce_error(t, fronts, 0.2, c) for c in curves}
+    # how much the front's definition matters: the edge with 1% of the fluid ahead of it instead of 0.1% (the
+    # surge's thin tongue, one or two particle layers, carries the 0.1% ahead of the thicker nose behind it)
+    fronts_99 = analysis.surge_front(x, quantile=99.0)
+    rms_99 = max(analysis.martin_moyce_error(t, fronts_99, 0.2, c)["rms_relative_error"] for c in curves)
     return {"case": "dam_break", "spacing": spacing, "particles": summary["particles"], "wall_s": summary["wall_s"],
             "steps_per_s": summary["steps_per_s"], "dt": summary["dt"], "sound_speed": summary["sound_speed"],
             "max_density_error": summary["max_density_error"], "front_error": errors,
-            "front_rms": max(e["rms_relative_error"] for e in errors.values())}
+            "front_rms": max(e["rms_relative_error"] for e in errors.values()), "front_rms_quantile_99": rms_99}
 
 
 def tank(directory: Path, spacing: float, end: float, device: str, **extra) -> dict:
@@ -116,7 +121,7 @@ def main():
             save()
             errs = ", ".join(f"{k[-12:]} {v['rms_relative_error']:.1%}" for k, v in row["front_error"].items())
             print(f"dam_break s={spacing} n={row['particles']}: front RMS {errs}; max density error "
-                  f"{row['max_density_error']:.1%} ({row['wall_s']:.0f} s)", flush=True)
+                  f"{row['max_density_error']:.1%}; front at the 99% quantile {row['front_rms_quantile_99']:.1%} ({row['wall_s']:.0f} s)", flush=True)
         if args.tank_end > 0:  # 0: dam break only
             row = tank(tmp, args.tank_spacing, args.tank_end, device, **physics(args.sound_factor, args.density, 0.3))
             rows.append(row)

@@ -18,6 +18,7 @@ ROOT = Path(__file__).resolve().parent
 RESULTS, CHARTS = ROOT / "results", ROOT / "charts"
 sys.path.insert(0, str(ROOT.parent))
 from voxelizer.scene import SCHEMA  # noqa: E402  (the defaults the charts mark)
+from simulator.params import SOUND_SPEED_FACTOR  # noqa: E402
 
 
 def pareto(points):
@@ -35,6 +36,8 @@ def dam_break_chart(report, sweep, key, label, default, out, note=""):
     rows = [r for r in report[sweep] if not r["diverged"]]
     cost = [1.0 / r["simulated_per_wall_s"] for r in rows]  # wall seconds per simulated second
     panels = [("max_density_error", "max density error over the run [%]")]
+    if all(r.get("max_density_error_compared") is not None for r in rows):  # sweeps since the compared window
+        panels.append(("max_density_error_compared", "max density error, T ≤ 3 (before the far wall) [%]"))
     if all(r.get("front_rms") is not None for r in rows):
         panels.append(("front_rms", "surge front RMS error vs Martin & Moyce [%]"))
     fig, axes = plt.subplots(1, len(panels), figsize=(6 * len(panels), 4), squeeze=False)
@@ -143,7 +146,7 @@ def main():
             dam_break_chart(report, "cfl", "cfl", "CFL", SCHEMA["time"]["cfl"][1], CHARTS / "cfl.png", note)
             made.append(f"cfl.png ({tradeoffs.name})")
         if "sound" in report:
-            dam_break_chart(report, "sound", "sound_factor", "c0/√(2gH) =", report["default_sound_factor"],
+            dam_break_chart(report, "sound", "sound_factor", "c0/√(2gH) =", SOUND_SPEED_FACTOR,
                             CHARTS / "sound_speed.png")
             made.append(f"sound_speed.png ({tradeoffs.name})")
         if "neighbors" in report:

@@ -29,6 +29,7 @@ import warp as wp  # noqa: E402
 import validate  # noqa: E402
 from voxelizer.errors import SimulationError  # noqa: E402
 from voxelizer.scene import SCHEMA  # noqa: E402
+from simulator.params import SOUND_SPEED_FACTOR  # noqa: E402
 from simulate_bench import scaled_scene, time_ours  # noqa: E402
 
 CFL_FACTORS = (0.1, 0.2, 0.3, 0.4, 0.6, 0.8, 1.0)
@@ -48,7 +49,7 @@ def dam_break_sweep(directory: Path, device: str, end: float, spacing: float, ke
         except SimulationError as exc:  # a diverged run is a result here
             row = {key: value, "diverged": True, "error": str(exc)}
         rows.append(row)
-        print({k: v for k, v in row.items() if k in (key, "dt", "steps_per_s", "max_density_error", "front_rms",
+        print({k: v for k, v in row.items() if k in (key, "dt", "steps_per_s", "max_density_error", "max_density_error_compared", "front_rms",
                                                       "diverged")}, flush=True)
     return rows
 
@@ -59,11 +60,12 @@ def cfl_sweep(directory, device, end, spacing, factors=CFL_FACTORS):
 
 
 def sound_sweep(directory, device, end, spacing):
-    """Sound speed c0 = f √(2 g H) (f = 10: the scene's own derived value, unchanged): weakly compressible SPH trades density error,
-    about (v/c0)², against a time step ∝ 1/c0."""
+    """Sound speed c0 = f √(2 g H), each set in the scene (the derived default is one of them,
+    params.SOUND_SPEED_FACTOR): weakly compressible SPH trades density error, about (v/c0)², against a time step
+    ∝ 1/c0."""
     expected = math.sqrt(2 * 9.81 * 0.4)
     return dam_break_sweep(directory, device, end, spacing, "sound_factor", SOUND_FACTORS,
-                           lambda f: {} if f == 10.0 else {"[physics]": f"[physics]\nsound_speed = {f * expected!r}"})
+                           lambda f: {"[physics]": f"[physics]\nsound_speed = {f * expected!r}"})
 
 
 def dragons_sweep(directory: Path, device: str, end: float, factors=CFL_FACTORS) -> list:
@@ -115,7 +117,7 @@ def main():
     warnings.simplefilter("ignore")
     report = {"device": device, "card": wp.get_device(device).name, "warp": wp.__version__,
               "date": time.strftime("%Y-%m-%d"), "default_cfl": SCHEMA["time"]["cfl"][1],
-              "default_sound_factor": 10.0, "spacing": args.spacing, "end": args.end}
+              "default_sound_factor": SOUND_SPEED_FACTOR, "spacing": args.spacing, "end": args.end}
     out = args.out or ROOT / "benchmarks/results" / f"tradeoffs-{device.split(':')[0]}.json"
     factors = tuple(float(f) for f in args.cfl_factors.split(","))
     sweeps = {"cfl": lambda tmp: cfl_sweep(tmp, device, args.end, args.spacing, factors),

@@ -3,7 +3,7 @@
     python benchmarks/validate.py --device cpu --spacings 0.02,0.01           # the 2-core CPU
     python benchmarks/validate.py --device cuda --spacings 0.01,0.005,0.0025  # finer, on a GPU
     python benchmarks/validate.py --device cuda --sound-factor 40              # a stiffer fluid: c0 = 40 √(2gH)
-    python benchmarks/validate.py --device cuda --density continuity           # the continuity equation's density
+    python benchmarks/validate.py --device cuda --density summation            # the paper's summation density
 
 Writes benchmarks/results/validate-<device>.json and prints a table.
 """
@@ -25,14 +25,15 @@ from common import ROOT  # noqa: E402  (puts the repository on sys.path, quiets 
 import warp as wp  # noqa: E402
 
 from simulator import analysis  # noqa: E402
+from simulator.params import SOUND_SPEED_FACTOR  # noqa: E402
 from simulator.run import run_scene  # noqa: E402
 
 CURVES = ROOT / "tests/data/validation"
 
 
 def physics(sound_factor, density, column_height: float) -> dict:
-    """The scene replacement for [physics]: c0 = sound_factor × √(2 g H) (None: the scene derives 10 ×) and the
-    density model (None: the scene's, summation)."""
+    """The scene replacement for [physics]: c0 = sound_factor × √(2 g H) (None: the scene derives it,
+    params.SOUND_SPEED_FACTOR) and the density model (None: the scene's default)."""
     lines = []
     if sound_factor is not None:
         lines.append(f"sound_speed = {sound_factor * math.sqrt(2 * 9.81 * column_height)!r}")
@@ -57,7 +58,11 @@ def dam_break(directory: Path, spacing: float, device: str, end: float = 0.35, *
                     **extra)
     out = directory / f"dam_{spacing}.h5"
     summary = run_scene(scene, output=out, device=device, cache_directory=directory / "cache")
-    t, x, _, _ = analysis.read_run(out)
+    t, x, rho, params = analysis.read_run(out)
+    # the front is compared for T ≤ 3; the run goes on past it into the surge's impact on the far wall (t ≈ 0.33 s),
+    # where the density error is the water hammer's Δρ/ρ0 ~ v / c0 rather than the flow's Ma²: report both
+    compared = t * math.sqrt(2.0 * analysis.GRAVITY / 0.2) <= 3.0
+    compression = rho.max(axis=1) / params["rest_density"] - 1.0
     curves = sorted(CURVES.glob("martin_moyce*.csv"))
     fronts = analysis.surge_front(x)
     errors = {c.stem: analysis.martin_moyce_error(t, fronts, 0.2, c) for c in curves}
@@ -67,7 +72,8 @@ def dam_break(directory: Path, spacing: float, device: str, end: float = 0.35, *
     rms_99 = max(analysis.martin_moyce_error(t, fronts_99, 0.2, c)["rms_relative_error"] for c in curves)
     return {"case": "dam_break", "spacing": spacing, "particles": summary["particles"], "wall_s": summary["wall_s"],
             "steps_per_s": summary["steps_per_s"], "dt": summary["dt"], "sound_speed": summary["sound_speed"],
-            "max_density_error": summary["max_density_error"], "front_error": errors,
+            "density": params["density"], "max_density_error": summary["max_density_error"],
+            "max_density_error_compared": float(max(compression[compared].max(), 0.0)), "front_error": errors,
             "front_rms": max(e["rms_relative_error"] for e in errors.values()), "front_rms_quantile_99": rms_99}
 
 
@@ -81,6 +87,7 @@ def tank(directory: Path, spacing: float, end: float, device: str, **extra) -> d
     speeds = [float(np.linalg.norm(x[i] - x[i - 1], axis=1).max() / (t[i] - t[i - 1])) for i in range(1, len(t))]
     profiles = [analysis.hydrostatic_profile(x[i], rho[i], params, (0, 0, 0), (0.4, 0.4, 0.2)) for i in range(len(t))]
     return {"case": "tank_at_rest", "spacing": spacing, "particles": summary["particles"], "end": end,
+            "density": params["density"],
             "sound_speed": summary["sound_speed"],
             "wall_s": summary["wall_s"], "max_density_error": summary["max_density_error"],
             "surface": [p["surface"] for p in profiles], "times": t.tolist(),
@@ -95,9 +102,9 @@ def main():
     parser.add_argument("--tank-spacing", type=float, default=0.02)
     parser.add_argument("--tank-end", type=float, default=10.0, help="simulated seconds of the tank (0: none)")
     parser.add_argument("--sound-factor", type=float, default=None,
-                        help="c0 = F √(2 g H) in every run (default: the scenes' own, F = 10)")
+                        help="c0 = F √(2 g H) in every run (default: the scenes' own, F = 20)")
     parser.add_argument("--density", choices=("summation", "continuity"), default=None,
-                        help="the density model in every run (default: the scenes' own, summation)")
+                        help="the density model in every run (default: the scenes' own, continuity)")
     parser.add_argument("--out", type=Path, default=None)
     args = parser.parse_args()
     wp.init()
@@ -105,8 +112,8 @@ def main():
     rows = []
     warnings.simplefilter("ignore")
     report = {"device": device, "card": wp.get_device(device).name, "warp": wp.__version__,
-              "date": time.strftime("%Y-%m-%d"), "sound_factor": args.sound_factor or 10.0,
-              "density": args.density or "summation", "rows": rows}
+              "date": time.strftime("%Y-%m-%d"), "sound_factor": args.sound_factor or SOUND_SPEED_FACTOR,
+              "density": args.density or "the scenes' default", "rows": rows}
     variant_name = (f"-c{args.sound_factor:g}" if args.sound_factor else "") + (f"-{args.density}" if args.density else "")
     out = args.out or ROOT / "benchmarks/results" / f"validate-{device.split(':')[0]}{variant_name}.json"
 
@@ -121,7 +128,7 @@ def main():
             save()
             errs = ", ".join(f"{k[-12:]} {v['rms_relative_error']:.1%}" for k, v in row["front_error"].items())
             print(f"dam_break s={spacing} n={row['particles']}: front RMS {errs}; max density error "
-                  f"{row['max_density_error']:.1%}; front at the 99% quantile {row['front_rms_quantile_99']:.1%} ({row['wall_s']:.0f} s)", flush=True)
+                  f"{row['max_density_error']:.1%} (T ≤ 3: {row['max_density_error_compared']:.1%}); front at the 99% quantile {row['front_rms_quantile_99']:.1%} ({row['wall_s']:.0f} s)", flush=True)
         if args.tank_end > 0:  # 0: dam break only
             row = tank(tmp, args.tank_spacing, args.tank_end, device, **physics(args.sound_factor, args.density, 0.3))
             rows.append(row)

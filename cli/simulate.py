@@ -71,7 +71,8 @@ def scene_command(scene_path, output, end_time, device, neighbors, collision, ca
         click.echo(f"  removed at start: {removed['inside_solid']:,} inside solids, "
                    f"{removed['outside_domain']:,} outside the domain")
     click.echo(f"  max density error {summary['max_density_error']:.2%}, wall contacts {summary['wall_contacts']:,}, "
-               f"particles inside solids {summary['inside_solid']}")
+               f"particles inside solids {summary['inside_solid']}"
+               + (f", moved out of solids {summary['rescued']:,}" if summary.get("rescued") else ""))
     click.echo(f"  trajectories: {summary['output']} (open {summary['xdmf']} in ParaView, or h5py: "
                "/particles/fluid/position/value)")
 

@@ -11,6 +11,7 @@ import warp as wp
 
 NORMAL_RADIUS = wp.constant(2)  # voxels around the hit voxel summed in eq. 9
 BACKOFF = wp.constant(1.0e-3)  # voxels kept between a stopped particle and the solid face it reached
+RESCUE_RADIUS = wp.constant(2)  # voxels searched around a particle found in a solid voxel for a free one
 
 
 @wp.struct
@@ -115,18 +116,60 @@ def solid_gradient(p: wp.vec3d, hit: wp.vec3i, f: VoxelField) -> wp.vec3:
     return n
 
 
+@wp.func
+def nearest_free_centre(p: wp.vec3d, f: VoxelField) -> wp.vec4d:
+    """The free voxel centre nearest to p (voxel space) among the voxels within RESCUE_RADIUS of p's voxel:
+    (centre, 1), or (p, 0) when all of them are solid."""
+    cell = wp.vec3i(int(wp.floor(p[0])), int(wp.floor(p[1])), int(wp.floor(p[2])))
+    best = wp.float64(1.0e30)
+    found = wp.vec4d(p[0], p[1], p[2], wp.float64(0.0))
+    for di in range(-RESCUE_RADIUS, RESCUE_RADIUS + 1):
+        for dj in range(-RESCUE_RADIUS, RESCUE_RADIUS + 1):
+            for dk in range(-RESCUE_RADIUS, RESCUE_RADIUS + 1):
+                if not is_solid(f, cell[0] + di, cell[1] + dj, cell[2] + dk):
+                    c = wp.vec3d(wp.float64(cell[0] + di) + wp.float64(0.5), wp.float64(cell[1] + dj) + wp.float64(0.5),
+                                 wp.float64(cell[2] + dk) + wp.float64(0.5))
+                    d = wp.length_sq(c - p)
+                    if d < best:
+                        best = d
+                        found = wp.vec4d(c[0], c[1], c[2], wp.float64(1.0))
+    return found
+
+
 @wp.kernel
 def collide(x_prev: wp.array(dtype=wp.vec3), x: wp.array(dtype=wp.vec3), v: wp.array(dtype=wp.vec3), dt: float,
-            f: VoxelField, contacts: wp.array(dtype=wp.int32)):
+            f: VoxelField, counters: wp.array(dtype=wp.int32)):
     """Swept collision of particle tid: stop at the first solid voxel between its previous and new position, slide
-    along the wall (eqs. 9-11); never leaves a particle inside a solid voxel."""
+    along the wall (eqs. 9-11); never leaves a particle inside a solid voxel. counters: [wall contacts, particles
+    rescued from a solid voxel].
+
+    The rescue: a particle that starts the step in a solid voxel is moved to the nearest free voxel centre, at rest,
+    and counted. No path of this kernel should put it there (each ends in a voxel the march or `solid_at` found
+    free), yet the GPU runs of dragon_box at voxel sizes of ½ and ¼ spacing left one particle on a solid voxel's
+    face for the rest of the run (issue 4; the cause is not found): stuck there, a particle would stay for good, so
+    it is counted and put back instead."""
     i = wp.tid()
     p0 = to_voxel_space(x_prev[i], f)
+    if is_solid(f, int(wp.floor(p0[0])), int(wp.floor(p0[1])), int(wp.floor(p0[2]))):
+        wp.atomic_add(counters, 1, 1)
+        free = nearest_free_centre(p0, f)
+        if free[3] > wp.float64(0.0):
+            x[i] = wp.vec3(f.origin_d + wp.vec3d(free[0], free[1], free[2]) * f.size_d)
+        else:
+            x[i] = x_prev[i]  # buried deeper than the search: left where it is, and counted every step
+        v[i] = wp.vec3(0.0)
+        return
     p1 = to_voxel_space(x[i], f)
     hit = first_solid_along(p0, p1, f)
     if hit[0] > wp.float64(1.0):
+        if is_solid(f, int(wp.floor(p1[0])), int(wp.floor(p1[1])), int(wp.floor(p1[2]))):
+            # the march found the segment free but its end is solid: cannot happen in exact arithmetic; counted
+            # with the rescues and undone (the start is free)
+            wp.atomic_add(counters, 1, 1)
+            x[i] = x_prev[i]
+            v[i] = wp.vec3(0.0)
         return
-    wp.atomic_add(contacts, 0, 1)
+    wp.atomic_add(counters, 0, 1)
     cell = wp.vec3i(int(hit[1]), int(hit[2]), int(hit[3]))
     entry = p0 + (p1 - p0) * hit[0]
     n = solid_gradient(entry, cell, f)

@@ -1,4 +1,5 @@
-"""Density by the continuity equation (physics.density = "continuity"): dρ_i/dt = Σ_j m (v_i − v_j) · ∇W_ij, and
+"""Density by the continuity equation (physics.density = "continuity", the default with the consistent
+formulation): dρ_i/dt = Σ_j m (v_i − v_j) · ∇W_ij, and
 the walls' share Σ_b m_b v_i · ∇W_ib (samples at rest), instead of the paper's summation Σ_j m W_ij.
 
 Why: the summation counts neighbours, and a particle at a free surface has fewer, so the top layers carry no

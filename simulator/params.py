@@ -7,8 +7,11 @@ import math
 
 import numpy as np
 
-#: speed of sound over the largest expected flow speed: density errors stay near 1% (Mach 0.1, error ~ Ma²)
-SOUND_SPEED_FACTOR = 10.0
+#: speed of sound over the expected flow speed √(2gH). Mach 0.1 (10×) is the textbook choice, but the flow reaches
+#: ~2√(gH) and the dam break measured 1.6-1.9% density error at 10× before the surge hits a wall; 20× measured
+#: 0.6-0.7% (issue 4's 1%) for twice the steps (benchmarks/README.md, "Validation"). An impact on a wall is a water
+#: hammer, Δρ/ρ0 ~ v/c0, and goes above 1% at any affordable factor: the run warns then.
+SOUND_SPEED_FACTOR = 20.0
 #: time-step limits besides the CFL condition (Monaghan 1992; Morris et al. 1997)
 FORCE_FACTOR = 0.25
 VISCOUS_FACTOR = 0.125

@@ -98,7 +98,7 @@ def run_scene(scene_path, *, output=None, end_time=None, device=None, neighbors=
         "neighbors": neighbors, "collision": collision, "frames": 0, "steps": 0,
     }
     on_stage("simulating")
-    worst = {"max_density_error": 0.0, "inside_solid": 0, "wall_contacts": 0}
+    worst = {"max_density_error": 0.0, "inside_solid": 0, "wall_contacts": 0, "rescued": 0}
     warned = False
     started = time.perf_counter()
     try:
@@ -116,6 +116,11 @@ def run_scene(scene_path, *, output=None, end_time=None, device=None, neighbors=
             worst["max_density_error"] = max(worst["max_density_error"], diag["max_density_error"])
             worst["inside_solid"] = max(worst["inside_solid"], diag["inside_solid"])
             worst["wall_contacts"] += diag["wall_contacts"]
+            if diag["rescued"] and not worst["rescued"]:
+                warnings.warn(f"frame {frame}: {diag['rescued']} particle(s) found in a solid voxel were moved to the "
+                              "nearest free voxel at rest (a collision defect: counted as `rescued` in the run's "
+                              "summary and observables)", stacklevel=2)
+            worst["rescued"] += diag["rescued"]
             if diag["max_density_error"] > DENSITY_ERROR_WARNING and not warned:
                 warned = True
                 warnings.warn(f"frame {frame}: density error {diag['max_density_error']:.1%} exceeds "

@@ -108,7 +108,7 @@ class Solver:
         self.rate = wp.zeros(self.n if self.continuity else 0, dtype=float, device=dev)
         self.gradient = GradientCalibration(params, self.constants, self.n, dev)
         self.acc = wp.zeros(self.n, dtype=wp.vec3, device=dev)
-        self.contacts = wp.zeros(1, dtype=wp.int32, device=dev)
+        self.contacts = wp.zeros(2, dtype=wp.int32, device=dev)  # [wall contacts, rescued from a solid voxel]
         self.diag_float = wp.zeros(3, dtype=float, device=dev)
         self.diag_int = wp.zeros(2, dtype=wp.int32, device=dev)
         self.cur = 0  # which of the two buffers holds the state
@@ -218,7 +218,8 @@ class Solver:
             return None
 
     def diagnostics(self) -> dict:
-        """Frame diagnostics of the current state; resets the contact counter."""
+        """Frame diagnostics of the current state; resets the counters of wall contacts and of particles the
+        collision found in a solid voxel and moved out (`rescued`, collision_kernels.collide) since the last call."""
         self.diag_float.zero_()
         self.diag_int.zero_()
         wp.launch(frame_diagnostics, dim=self.n, device=self.device,
@@ -226,11 +227,11 @@ class Solver:
                   outputs=[self.diag_float, self.diag_int])
         fl = self.diag_float.numpy()
         it = self.diag_int.numpy()
-        contacts = int(self.contacts.numpy()[0])
+        contacts, rescued = (int(c) for c in self.contacts.numpy())
         self.contacts.zero_()
         return {"max_speed": float(fl[0]), "max_density_error": float(max(fl[1], 0.0)),
                 "mean_density_error": float(fl[2]) / max(self.n, 1), "inside_solid": int(it[0]),
-                "nonfinite": int(it[1]), "wall_contacts": contacts}
+                "nonfinite": int(it[1]), "wall_contacts": contacts, "rescued": rescued}
 
     def state(self):
         """(positions, velocities, densities) in the original particle order, numpy float32."""

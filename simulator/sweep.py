@@ -22,8 +22,9 @@ from voxelizer.errors import InputFileError, SceneError
 from voxelizer.scene import Scene, load_scene, override_keys, read_toml
 
 #: bump when the hashed content changes meaning: every case of every sweep then runs again (2: the calibrated
-#: pressure gradient, the CFL default 0.8 and the physics.density key change every result)
-HASH_VERSION = 2
+#: pressure gradient, the CFL default 0.8 and the physics.density key change every result; 3: the sound speed's
+#: default 20 √(2gH) and the continuity density by default)
+HASH_VERSION = 3
 #: run options a sweep may vary beside the scene keys, with their choices (the `simulate scene` options)
 RUN_OPTIONS = {"run.neighbors": ("sorted", "linked"), "run.collision": ("swept", "point", "none")}
 SWEEP_KEYS = ("name", "base", "output")

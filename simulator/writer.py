@@ -20,7 +20,7 @@ from pathlib import Path
 import h5py
 import numpy as np
 
-OBSERVABLES = ("dt", "max_density_error", "mean_density_error", "max_speed", "wall_contacts", "inside_solid")
+OBSERVABLES = ("dt", "max_density_error", "mean_density_error", "max_speed", "wall_contacts", "inside_solid", "rescued")
 
 
 class TrajectoryWriter:

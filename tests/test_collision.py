@@ -25,7 +25,7 @@ def shoot(grid, starts, velocity, steps, method="swept", dt=0.01):
     x = np.asarray(starts, np.float32)
     v = np.broadcast_to(np.asarray(velocity, np.float32), x.shape).copy()
     path = [x.copy()]
-    contacts = wp.zeros(1, dtype=wp.int32, device="cpu")
+    contacts = wp.zeros(2, dtype=wp.int32, device="cpu")  # [contacts, rescued]
     for _ in range(steps):
         x_prev = wp.array(x, dtype=wp.vec3, device="cpu")
         x_new = wp.array(x + v * dt, dtype=wp.vec3, device="cpu")
@@ -153,9 +153,35 @@ def test_no_step_ends_inside_a_solid_voxel_over_random_fields_and_long_steps():
     x_prev = wp.array(start, dtype=wp.vec3, device="cpu")
     x_new = wp.array(start + step, dtype=wp.vec3, device="cpu")
     v = wp.array(step / dt, dtype=wp.vec3, device="cpu")
-    contacts, inside = wp.zeros(1, dtype=wp.int32, device="cpu"), wp.zeros(1, dtype=wp.int32, device="cpu")
+    contacts, inside = wp.zeros(2, dtype=wp.int32, device="cpu"), wp.zeros(1, dtype=wp.int32, device="cpu")
     assert not np.any(solid[tuple(np.floor((start - origin) / size).astype(int).T)]), "starts must be free"
     wp.launch(ck.collide, dim=len(start), inputs=[x_prev, x_new, v, dt, f], outputs=[contacts], device="cpu")
     wp.launch(count_inside, dim=len(start), inputs=[x_new, f], outputs=[inside], device="cpu")
     assert contacts.numpy()[0] > 10_000, "too few steps reached a solid to test anything"
     assert inside.numpy()[0] == 0, f"{inside.numpy()[0]} of {len(start):,} steps ended inside a solid voxel"
+    assert contacts.numpy()[1] == 0, f"{contacts.numpy()[1]} steps needed the rescue (their march missed a solid end)"
+
+
+def test_a_particle_found_in_a_solid_voxel_is_moved_to_the_nearest_free_one_and_counted():
+    """Whatever put it there (issue 4's open case), a particle starting a step in a solid voxel must not stay:
+    it goes to the nearest free voxel centre, at rest, and the counter says so; one buried beyond the search stays
+    and is counted again each step."""
+    shape, size, origin = (12, 12, 12), 1.0 / 128, np.zeros(3)  # a voxel size float32 holds exactly
+    solid = np.zeros(shape, bool)
+    solid[:, :, 6:] = True  # a half-space of solid from the face z = 6 voxels up
+    f = make_voxel_field(np.frombuffer(fileformat.pack_bits(solid), np.uint8), shape, origin, size, "cpu")
+    # on the solid face (z = 6 voxels exactly: the voxel above counts, where the GPU run left one), half a voxel
+    # in, and 5.5 voxels in (beyond the search)
+    start = np.array([[2.995, 7.31, 6.0], [2.995, 7.31, 6.5], [2.995, 7.31, 11.5]], np.float32) * np.float32(size)
+    velocity = np.full_like(start, 0.3)
+    x_prev = wp.array(start, dtype=wp.vec3, device="cpu")
+    x_new = wp.array(start + velocity * 0.01, dtype=wp.vec3, device="cpu")
+    v = wp.array(velocity, dtype=wp.vec3, device="cpu")
+    counters = wp.zeros(2, dtype=wp.int32, device="cpu")
+    wp.launch(ck.collide, dim=3, inputs=[x_prev, x_new, v, 0.01, f], outputs=[counters], device="cpu")
+    x, v = x_new.numpy(), v.numpy()
+    nearest = np.array([2.5, 7.5, 5.5], np.float32) * np.float32(size)  # the centre of the free voxel below
+    assert np.allclose(x[:2], nearest, atol=1e-7), f"moved to {x[:2]}, expected the free centre {nearest}"
+    assert np.array_equal(x[2], start[2]), f"the buried particle moved to {x[2]}"
+    assert not np.any(v), f"velocities after the rescue {v}"
+    assert counters.numpy()[1] == 3 and counters.numpy()[0] == 0, f"counters [contacts, rescued] {counters.numpy()}"

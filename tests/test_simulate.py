@@ -238,10 +238,15 @@ def test_cuda_graphs_replay_what_plain_launches_do_with_odd_step_counts(tmp_path
     scene = tmp_path / "dam.toml"
     scene.write_text((SCENES / "dam_break.toml").read_text().replace("[physics]", f'[physics]\ndensity = "{density}"'))
     states = []
-    for graph in (True, False):
+    for graph in (True, False, False):
         setup = prepare(scene, device="cuda:0", neighbors=neighbors, cache_directory=tmp_path / "c")
         for steps in (3, 41, 51, 33):  # enough steps for particles to change cells (the sort must reorder)
             setup.solver.advance(steps, setup.dt, use_graph=graph)
         states.append(setup.solver.state())
-    assert np.abs(states[0][0] - states[1][0]).max() < 1e-6, "graph replay and plain launches part ways"
-    assert np.abs(states[0][2] - states[1][2]).max() < 1e-3
+    # two plain runs differ too on a GPU (atomic ranks order each cell's particles, atomic sums the gradient
+    # calibration: rounding differs run to run and grows over 128 steps; the H100 showed ~1e-7 m); the replay of a
+    # wrong buffer moved particles by up to 0.37 m (emulated on the CPU)
+    for k, what in ((0, "positions [m]"), (2, "densities [kg/m³]")):
+        noise = np.abs(states[1][k] - states[2][k]).max()
+        apart = np.abs(states[0][k] - states[1][k]).max()
+        assert apart <= max(10 * noise, 1e-5), f"graph and plain launches part ways in {what}: {apart:.3g} (plain twice: {noise:.3g})"

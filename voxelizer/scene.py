@@ -93,8 +93,9 @@ SCHEMA = {
                 "smoothing_ratio": (_POSITIVE, 2.0), "artificial_viscosity": (_NONNEG, 0.05),
                 "formulation": ((lambda v: v in ("consistent", "muller"), 'one of "consistent", "muller"'),
                                 "consistent"),
+                # None: derived, "continuity" for "consistent" and the paper's "summation" for "muller"
                 "density": ((lambda v: v in ("summation", "continuity"), 'one of "summation", "continuity"'),
-                            "summation")},
+                            None)},
     "time": {"end": (_POSITIVE, 1.0), "output_rate": (_POSITIVE, 30.0), "dt": (_POSITIVE, None), "cfl": (_POSITIVE, 0.8)},
     "output": {"path": (_STRING, None)},
 }
@@ -257,6 +258,10 @@ def scene_from_dict(raw: dict, path, text: str | None = None) -> Scene:
         blocks.append(FluidBlock(tuple(block["min"]), tuple(block["max"]), tuple(block["velocity"])))
     domain = scene["domain"]
     physics = _section(raw.get("physics", {}), "physics", where)
+    if physics["density"] is None:
+        # the continuity equation holds a tank at rest within 0.2% of hydrostatic where the summation's free surface
+        # packs denser (+2.8%, surface −1.3%: benchmarks/README.md); the paper's formulation keeps the paper's density
+        physics["density"] = "summation" if physics["formulation"] == "muller" else "continuity"
     if physics["density"] == "continuity" and physics["formulation"] == "muller":
         raise SceneError(f"{where}: [physics] density = \"continuity\" needs formulation = \"consistent\" (the "
                          "paper's poly6 density has no matching rate); allowed with \"muller\": \"summation\"")

@@ -45,7 +45,7 @@ def shoot(grid, device, particles=4000, steps=12, voxels_per_step=5.0, seed=0):
     particles = len(x)
     dt = 0.01
     v = (-directions * voxels_per_step * grid.voxel_size / dt).astype(np.float32)
-    contacts = wp.zeros(1, dtype=wp.int32, device=device)
+    contacts = wp.zeros(2, dtype=wp.int32, device=device)  # collide's counters: [contacts, rescued]
     x_prev = wp.array(x, dtype=wp.vec3, device=device)
     elapsed = 0.0
     for _ in range(steps):

@@ -147,7 +147,8 @@ def collide(x_prev: wp.array(dtype=wp.vec3), x: wp.array(dtype=wp.vec3), v: wp.a
     and counted. No path of this kernel should put it there (each ends in a voxel the march or `solid_at` found
     free), yet the GPU runs of dragon_box at voxel sizes of ½ and ¼ spacing left one particle on a solid voxel's
     face for the rest of the run (issue 4; the cause is not found): stuck there, a particle would stay for good, so
-    it is counted and put back instead."""
+    it is counted and put back instead. The nearest free centre is not checked for a path to it: inside a wall one
+    voxel thick it may lie on the far side."""
     i = wp.tid()
     p0 = to_voxel_space(x_prev[i], f)
     if is_solid(f, int(wp.floor(p0[0])), int(wp.floor(p0[1])), int(wp.floor(p0[2]))):

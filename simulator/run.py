@@ -117,8 +117,8 @@ def run_scene(scene_path, *, output=None, end_time=None, device=None, neighbors=
             worst["inside_solid"] = max(worst["inside_solid"], diag["inside_solid"])
             worst["wall_contacts"] += diag["wall_contacts"]
             if diag["rescued"] and not worst["rescued"]:
-                warnings.warn(f"frame {frame}: {diag['rescued']} particle(s) found in a solid voxel were moved to the "
-                              "nearest free voxel at rest (a collision defect: counted as `rescued` in the run's "
+                warnings.warn(f"frame {frame}: the collision found a particle in a solid voxel {diag['rescued']} "
+                              "time(s) and moved it out (a collision defect: counted as `rescued` in the run's "
                               "summary and observables)", stacklevel=2)
             worst["rescued"] += diag["rescued"]
             if diag["max_density_error"] > DENSITY_ERROR_WARNING and not warned:

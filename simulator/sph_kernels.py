@@ -2,8 +2,8 @@
 
 - "muller": the paper's exactly: density with poly6 (eq. 3), pressure force with the spiky gradient and the
   averaged pressure (p_i + p_j) / (2 ρ_j) (eq. 5), viscosity with the viscosity kernel's Laplacian (eq. 6).
-- "consistent" (default): the same spiky gradient and viscosity term, but the density sums the spiky kernel
-  itself and the pressure term is the symmetric p_i/ρ_i² + p_j/ρ_j². Then the pressure force is the exact
+- "consistent" (default): the same spiky gradient and viscosity term, but the density's kernel is the spiky one
+  itself (summed here with density = "summation"; its rate, continuity_kernels.py, by default) and the pressure term is the symmetric p_i/ρ_i² + p_j/ρ_j². Then the pressure force is the exact
   gradient of the fluid's compression energy and the scheme conserves energy up to the viscous terms.
   Why: with poly6 density and a spiky force (the paper's pairing) no energy is conserved, and a tank at rest
   gains kinetic energy from its own pressure until it splashes (tests/test_sph.py and benchmarks measure it).

@@ -117,7 +117,7 @@ def test_particles_shot_at_the_dragon_never_enter_it(dragon, voxels_per_step):
     f = field_of(grid)
     x, v = starts.astype(np.float32), velocity.astype(np.float32)
     path = [x.copy()]
-    contacts = wp.zeros(1, dtype=wp.int32, device="cpu")
+    contacts = wp.zeros(2, dtype=wp.int32, device="cpu")  # [contacts, rescued]
     for _ in range(10):
         x_prev = wp.array(x, dtype=wp.vec3, device="cpu")
         x_new = wp.array(x + velocity.astype(np.float32) * 0.01, dtype=wp.vec3, device="cpu")

@@ -14,6 +14,7 @@ import warp as wp
 from cli.simulate import main
 from conftest import SCENES
 from simulator.run import prepare, run_scene
+from voxelizer.scene import load_scene
 
 
 def frame_speeds(path):
@@ -28,12 +29,13 @@ def frame_speeds(path):
 def tank_runs(tmp_path_factory):
     out = tmp_path_factory.mktemp("tank")
     runs = {}
-    for formulation in ("consistent", "muller"):
-        scene = out / f"tank_{formulation}.toml"
-        text = (SCENES / "tank_at_rest.toml").read_text().replace("[physics]", f'[physics]\nformulation = "{formulation}"')
-        scene.write_text(text)
-        summary = run_scene(scene, output=out / f"{formulation}.h5", device="cpu", cache_directory=out / "cache")
-        runs[formulation] = (summary, out / f"{formulation}.h5")
+    # the defaults (consistent, continuity density), and the two formulations with the same (summation) density
+    for name, physics in (("consistent", ""), ("consistent-summation", 'density = "summation"'),
+                          ("muller", 'formulation = "muller"')):
+        scene = out / f"tank_{name}.toml"
+        scene.write_text((SCENES / "tank_at_rest.toml").read_text().replace("[physics]", f"[physics]\n{physics}"))
+        summary = run_scene(scene, output=out / f"{name}.h5", device="cpu", cache_directory=out / "cache")
+        runs[name] = (summary, out / f"{name}.h5")
     return runs
 
 
@@ -55,7 +57,7 @@ def test_tank_at_rest_stays_at_rest(tank_runs):
 
 def test_papers_formulation_heats_a_tank_at_rest(tank_runs):
     """Müller's poly6 density with a spiky pressure force conserves no energy: the same tank gains speed."""
-    ours, _ = frame_speeds(tank_runs["consistent"][1])[:2]
+    ours, _ = frame_speeds(tank_runs["consistent-summation"][1])[:2]
     paper, _ = frame_speeds(tank_runs["muller"][1])[:2]
     assert paper[-1].mean() > 3 * ours[-1].mean(), (f"paper formulation: mean speed {paper[-1].mean():.3f} m/s, "
                                                     f"consistent: {ours[-1].mean():.3f} m/s after 1 s")
@@ -140,6 +142,16 @@ def test_cli_runs_a_scene_and_prints_json(tmp_path):
     assert result.exit_code == 0, result.output
     summary = json.loads(result.stdout)
     assert summary["frames_written"] == 2 and summary["inside_solid"] == 0 and summary["particles"] == 8000
+
+
+@pytest.mark.parametrize("physics, density", [
+    ("", "continuity"), ('formulation = "muller"', "summation"), ('density = "summation"', "summation"),
+    ('formulation = "muller"\ndensity = "summation"', "summation"), ('density = "continuity"', "continuity"),
+])
+def test_the_density_model_derives_from_the_formulation_unless_the_scene_names_it(tmp_path, physics, density):
+    scene = tmp_path / "s.toml"
+    scene.write_text((SCENES / "dam_break.toml").read_text().replace("[physics]", f"[physics]\n{physics}"))
+    assert load_scene(scene).physics["density"] == density
 
 
 @pytest.mark.parametrize("edit, code, message", [
@@ -246,7 +258,8 @@ def test_cuda_graphs_replay_what_plain_launches_do_with_odd_step_counts(tmp_path
     # two plain runs differ too on a GPU (atomic ranks order each cell's particles, atomic sums the gradient
     # calibration: rounding differs run to run and grows over 128 steps; the H100 showed ~1e-7 m); the replay of a
     # wrong buffer moved particles by up to 0.37 m (emulated on the CPU)
-    for k, what in ((0, "positions [m]"), (2, "densities [kg/m³]")):
+    # floors for runs that happen to agree bit for bit: a few float32 roundings of a position (~1 m) and a density
+    for k, what, floor in ((0, "positions [m]", 1e-5), (2, "densities [kg/m³]", 1e-2)):
         noise = np.abs(states[1][k] - states[2][k]).max()
         apart = np.abs(states[0][k] - states[1][k]).max()
-        assert apart <= max(10 * noise, 1e-5), f"graph and plain launches part ways in {what}: {apart:.3g} (plain twice: {noise:.3g})"
+        assert apart <= max(10 * noise, floor), f"graph and plain launches part ways in {what}: {apart:.3g} (plain twice: {noise:.3g})"

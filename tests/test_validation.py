@@ -64,7 +64,8 @@ def test_tank_settles_to_hydrostatic_pressure(tmp_path, density):
     interior = np.mean([[b["interior"] for b in p["bands"]] for p in profiles], axis=0)
     near_wall = np.mean([[b["near_wall"] for b in p["bands"]] for p in profiles], axis=0)
     surface = np.mean([p["surface"] for p in profiles])
-    # measured over 1-2 s, spacing 0.02 (issue 4's targets: interior 2%, near walls 5%, surface 1%):
+    # measured over 1-2 s, spacing 0.02, at the earlier c0 = 10 √(2gH) (issue 4's targets: interior 2%, near walls
+    # 5%, surface 1%; at today's 20 × and over 10 s: benchmarks/README.md):
     # summation: interior +3.0%, near walls +3.5%, surface 0.2954 m: the top layers pack denser (benchmarks/README.md);
     # continuity: interior -0.4%, near walls -0.0%, surface 0.2990 m. Before: the lattice's gradient correction
     # instead of the calibrated one gave +5%; wall samples without a pressure of their own +18% near walls

@@ -49,8 +49,8 @@ def dam_break_sweep(directory: Path, device: str, end: float, spacing: float, ke
         except SimulationError as exc:  # a diverged run is a result here
             row = {key: value, "diverged": True, "error": str(exc)}
         rows.append(row)
-        print({k: v for k, v in row.items() if k in (key, "dt", "steps_per_s", "max_density_error", "max_density_error_compared", "front_rms",
-                                                      "diverged")}, flush=True)
+        shown = (key, "dt", "steps_per_s", "max_density_error", "max_density_error_compared", "front_rms", "diverged")
+        print({k: v for k, v in row.items() if k in shown}, flush=True)
     return rows
 
 

@@ -61,7 +61,7 @@ def dam_break(directory: Path, spacing: float, device: str, end: float = 0.35, *
     t, x, rho, params = analysis.read_run(out)
     # the front is compared for T ≤ 3; the run goes on past it into the surge's impact on the far wall (t ≈ 0.33 s),
     # where the density error is the water hammer's Δρ/ρ0 ~ v / c0 rather than the flow's Ma²: report both
-    compared = t * math.sqrt(2.0 * analysis.GRAVITY / 0.2) <= 3.0
+    compared = analysis.martin_moyce_time(t, 0.2) <= 3.0
     compression = rho.max(axis=1) / params["rest_density"] - 1.0
     curves = sorted(CURVES.glob("martin_moyce*.csv"))
     fronts = analysis.surge_front(x)
@@ -102,7 +102,7 @@ def main():
     parser.add_argument("--tank-spacing", type=float, default=0.02)
     parser.add_argument("--tank-end", type=float, default=10.0, help="simulated seconds of the tank (0: none)")
     parser.add_argument("--sound-factor", type=float, default=None,
-                        help="c0 = F √(2 g H) in every run (default: the scenes' own, F = 20)")
+                        help=f"c0 = F √(2 g H) in every run (default: the scenes' own, F = {SOUND_SPEED_FACTOR:g})")
     parser.add_argument("--density", choices=("summation", "continuity"), default=None,
                         help="the density model in every run (default: the scenes' own, continuity)")
     parser.add_argument("--out", type=Path, default=None)

@@ -22,6 +22,11 @@ def surge_front(positions: np.ndarray, axis: int = 0, quantile: float = 99.9) ->
     return np.percentile(positions[:, :, axis], quantile, axis=1)
 
 
+def martin_moyce_time(times, column_width: float) -> np.ndarray:
+    """Martin & Moyce's dimensionless time T = t √(2g/a), a the column's width [m]."""
+    return np.asarray(times) * np.sqrt(2.0 * GRAVITY / column_width)
+
+
 def martin_moyce_error(times, fronts, column_width: float, reference_csv, t_max: float = 3.0) -> dict:
     """RMS relative error of the surge front against Martin & Moyce's Z = x/a at T = t √(2g/a) ≤ t_max.
 
@@ -29,7 +34,7 @@ def martin_moyce_error(times, fronts, column_width: float, reference_csv, t_max:
     first simulated motion or after the last frame are left out.
     """
     ref = np.loadtxt(reference_csv, delimiter=",", skiprows=1)
-    T = np.asarray(times) * np.sqrt(2.0 * GRAVITY / column_width)
+    T = martin_moyce_time(times, column_width)
     Z = np.asarray(fronts) / column_width
     use = (ref[:, 0] <= t_max) & (ref[:, 0] <= T[-1])
     simulated = np.interp(ref[use, 0], T, Z)

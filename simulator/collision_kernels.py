@@ -151,7 +151,11 @@ def collide(x_prev: wp.array(dtype=wp.vec3), x: wp.array(dtype=wp.vec3), v: wp.a
     voxel thick it may lie on the far side."""
     i = wp.tid()
     p0 = to_voxel_space(x_prev[i], f)
-    if is_solid(f, int(wp.floor(p0[0])), int(wp.floor(p0[1])), int(wp.floor(p0[2]))):
+    p1 = to_voxel_space(x[i], f)
+    hit = first_solid_along(p0, p1, f)
+    start = wp.vec3i(int(wp.floor(p0[0])), int(wp.floor(p0[1])), int(wp.floor(p0[2])))
+    if hit[0] == wp.float64(0.0) and wp.vec3i(int(hit[1]), int(hit[2]), int(hit[3])) == start:
+        # the march's first look, at the start voxel, found it solid: the rescue
         wp.atomic_add(counters, 1, 1)
         free = nearest_free_centre(p0, f)
         if free[3] > wp.float64(0.0):
@@ -160,8 +164,6 @@ def collide(x_prev: wp.array(dtype=wp.vec3), x: wp.array(dtype=wp.vec3), v: wp.a
             x[i] = x_prev[i]  # buried deeper than the search: left where it is, and counted every step
         v[i] = wp.vec3(0.0)
         return
-    p1 = to_voxel_space(x[i], f)
-    hit = first_solid_along(p0, p1, f)
     if hit[0] > wp.float64(1.0):
         if is_solid(f, int(wp.floor(p1[0])), int(wp.floor(p1[1])), int(wp.floor(p1[2]))):
             # the march found the segment free but its end is solid: cannot happen in exact arithmetic; counted

@@ -144,7 +144,8 @@ class Observers:
         for name, points, every in plan.probes:
             p = len(points)
             self.probes.append(dict(name=name, every=every, points=wp.array(points, dtype=wp.vec3, device=dev),
-                                    position=points, buffers={
+                                    position=points, sums=wp.zeros(p, dtype=wp.vec3, device=dev),
+                                    velocity_sums=wp.zeros(p, dtype=wp.vec3, device=dev), buffers={
                                         "pressure": wp.zeros((cap(every), p), dtype=float, device=dev),
                                         "velocity": wp.zeros((cap(every), p), dtype=wp.vec3, device=dev),
                                         "density": wp.zeros((cap(every), p), dtype=float, device=dev),
@@ -172,7 +173,8 @@ class Observers:
                             points=wp.array(points.astype(np.float32), dtype=wp.vec3, device=dev),
                             starts=wp.array(starts, dtype=wp.vec3, device=dev),
                             ends=wp.array(ends, dtype=wp.vec3, device=dev),
-                            sums=wp.zeros(len(points), dtype=float, device=dev),
+                            sums=wp.zeros(len(points), dtype=wp.vec3, device=dev),
+                            velocity_sums=wp.zeros(len(points), dtype=wp.vec3, device=dev),
                             level=wp.zeros((cap(every), len(members)), dtype=float, device=dev),
                             surface=wp.zeros((cap(every), len(members)), dtype=wp.vec3, device=dev)))
         return out
@@ -268,20 +270,21 @@ class Observers:
         samples' densities are current. Each section's kernels skip steps it does not sample."""
         s = self.solver
         dev, lists, linked = self.device, neighbors.arrays(), neighbors.name == "linked"
+        accumulate = ok.accumulate_fluid_sums_linked if linked else ok.accumulate_fluid_sums_sorted
         for probe in self.probes:
-            kernel = ok.sample_probes_linked if linked else ok.sample_probes_sorted
-            wp.launch(kernel, dim=len(probe["position"]), device=dev,
+            sums = [probe["sums"], probe["velocity_sums"]]
+            wp.launch(accumulate, dim=(len(probe["position"]), ok.COLUMNS), device=dev,
                       inputs=[probe["points"], x, v, rho, *lists, s.cells, s.constants, self.cell_mass, self.clock,
-                              probe["every"]],
-                      outputs=list(probe["buffers"].values()))
+                              probe["every"]], outputs=sums)
+            wp.launch(ok.store_probes, dim=len(probe["position"]), device=dev,
+                      inputs=[*sums, s.constants, self.clock, probe["every"]], outputs=list(probe["buffers"].values()))
         for group in self.gauges or []:
-            kernel = ok.sample_kernel_sums_linked if linked else ok.sample_kernel_sums_sorted
-            wp.launch(kernel, dim=group["points"].shape[0], device=dev,
+            sums = [group["sums"], group["velocity_sums"]]
+            wp.launch(accumulate, dim=(group["points"].shape[0], ok.COLUMNS), device=dev,
                       inputs=[group["points"], x, v, rho, *lists, s.cells, s.constants, self.cell_mass, self.clock,
-                              group["every"]],
-                      outputs=[group["sums"]])
+                              group["every"]], outputs=sums)
             wp.launch(ok.find_levels, dim=len(group["names"]), device=dev,
-                      inputs=[group["sums"], group["starts"], group["ends"], group["k"], self.clock, group["every"]],
+                      inputs=[*sums, group["starts"], group["ends"], group["k"], self.clock, group["every"]],
                       outputs=[group["level"], group["surface"]])
         f = self.forces
         if f and s.wall.count:

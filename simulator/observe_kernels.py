@@ -68,135 +68,117 @@ def store_probe(slot: int, p: int, total: wp.vec3, velocity_sum: wp.vec3, c: Con
         velocity[slot, p] = wp.vec3(nan, nan, nan)
 
 
-@wp.func
-def fluid_sums_sorted(xp: wp.vec3, x: wp.array(dtype=wp.vec3), v: wp.array(dtype=wp.vec3),
-                      rho: wp.array(dtype=float), cell_start: wp.array(dtype=wp.int32),
-                      cell_end: wp.array(dtype=wp.int32), g: CellGrid, c: Constants, cell_mass: float):
-    """(Σ V W, Σ V W ρ, Σ V W p) and Σ V W v at xp, over the fluid sorted by cell. Probes and gauges only: few
-    points, so one function serves both (the step's hot kernels write their loops out, sph_kernels.py says why)."""
-    ci = cell_of(xp, g)
-    total = wp.vec3(0.0)
-    velocity_sum = wp.vec3(0.0)
-    for dx in range(-CELL_REACH, CELL_REACH + 1):
-        for dy in range(-CELL_REACH, CELL_REACH + 1):
-            cx = ci[0] + dx
-            cy = ci[1] + dy
-            if cx >= 0 and cx < g.dims[0] and cy >= 0 and cy < g.dims[1]:
-                first = cell_index(wp.vec3i(cx, cy, wp.max(ci[2] - CELL_REACH, 0)), g)
-                last = cell_index(wp.vec3i(cx, cy, wp.min(ci[2] + CELL_REACH, g.dims[2] - 1)), g)
-                for j in range(cell_start[first], cell_end[last]):
-                    w = shepard_weight(xp, x[j], rho[j], cell_mass, c)
-                    total += wp.vec3(w, w * rho[j], w * pressure_of(rho[j], c))
-                    velocity_sum += w * v[j]
-    return total, velocity_sum
+#: cell columns (dx, dy) of a point's stencil: one thread each, so that a point's sum is 25 short loops run side by
+#: side, not one long one (a thread per probe walked ~125 neighbours in a row: latency-bound, +4.5% a step for 100
+#: probes at 1M particles on an H200, benchmarks/results/probes-cuda-h200.json)
+COLUMNS = (2 * CELL_REACH + 1) ** 2
 
 
 @wp.func
-def fluid_sums_linked(xp: wp.vec3, x: wp.array(dtype=wp.vec3), v: wp.array(dtype=wp.vec3),
-                      rho: wp.array(dtype=float), head: wp.array(dtype=wp.int32),
-                      next_in_cell: wp.array(dtype=wp.int32), g: CellGrid, c: Constants, cell_mass: float):
-    """`fluid_sums_sorted` over the paper's per-cell linked lists."""
+def add_fluid_sums(p: int, xp: wp.vec3, j: int, x: wp.array(dtype=wp.vec3), v: wp.array(dtype=wp.vec3),
+                   rho: wp.array(dtype=float), c: Constants, cell_mass: float, sums: wp.array(dtype=wp.vec3),
+                   velocity_sums: wp.array(dtype=wp.vec3)):
+    w = shepard_weight(xp, x[j], rho[j], cell_mass, c)
+    if w > 0.0:
+        wp.atomic_add(sums, p, wp.vec3(w, w * rho[j], w * pressure_of(rho[j], c)))
+        wp.atomic_add(velocity_sums, p, w * v[j])
+
+
+@wp.kernel
+def accumulate_fluid_sums_sorted(points: wp.array(dtype=wp.vec3), x: wp.array(dtype=wp.vec3),
+                                 v: wp.array(dtype=wp.vec3), rho: wp.array(dtype=float),
+                                 cell_start: wp.array(dtype=wp.int32), cell_end: wp.array(dtype=wp.int32),
+                                 g: CellGrid, c: Constants, cell_mass: float, clock: wp.array(dtype=wp.int32),
+                                 every: int, sums: wp.array(dtype=wp.vec3), velocity_sums: wp.array(dtype=wp.vec3)):
+    """sums[p] += (Σ V W, Σ V W ρ, Σ V W p), velocity_sums[p] += Σ V W v over one cell column of point p's stencil,
+    on the steps the section samples (dim: points × COLUMNS; the sums start at 0, the reading kernel resets them)."""
+    p, column = wp.tid()
+    if sample_slot(clock, every) < 0:
+        return
+    xp = points[p]
     ci = cell_of(xp, g)
-    total = wp.vec3(0.0)
-    velocity_sum = wp.vec3(0.0)
-    for dx in range(-CELL_REACH, CELL_REACH + 1):
-        for dy in range(-CELL_REACH, CELL_REACH + 1):
-            for dz in range(-CELL_REACH, CELL_REACH + 1):
-                cj = wp.vec3i(ci[0] + dx, ci[1] + dy, ci[2] + dz)
-                if cj[0] >= 0 and cj[0] < g.dims[0] and cj[1] >= 0 and cj[1] < g.dims[1] and cj[2] >= 0 and cj[2] < g.dims[2]:
-                    j = head[cell_index(cj, g)]
-                    while j >= 0:
-                        w = shepard_weight(xp, x[j], rho[j], cell_mass, c)
-                        total += wp.vec3(w, w * rho[j], w * pressure_of(rho[j], c))
-                        velocity_sum += w * v[j]
-                        j = next_in_cell[j]
-    return total, velocity_sum
+    cx = ci[0] + column / (2 * CELL_REACH + 1) - CELL_REACH
+    cy = ci[1] + column % (2 * CELL_REACH + 1) - CELL_REACH
+    if cx >= 0 and cx < g.dims[0] and cy >= 0 and cy < g.dims[1]:
+        first = cell_index(wp.vec3i(cx, cy, wp.max(ci[2] - CELL_REACH, 0)), g)
+        last = cell_index(wp.vec3i(cx, cy, wp.min(ci[2] + CELL_REACH, g.dims[2] - 1)), g)
+        for j in range(cell_start[first], cell_end[last]):
+            add_fluid_sums(p, xp, j, x, v, rho, c, cell_mass, sums, velocity_sums)
 
 
 @wp.kernel
-def sample_probes_sorted(points: wp.array(dtype=wp.vec3), x: wp.array(dtype=wp.vec3), v: wp.array(dtype=wp.vec3),
-                         rho: wp.array(dtype=float), cell_start: wp.array(dtype=wp.int32),
-                         cell_end: wp.array(dtype=wp.int32), g: CellGrid, c: Constants,
-                         cell_mass: float, clock: wp.array(dtype=wp.int32), every: int, pressure: wp.array2d(dtype=float),
-                         velocity: wp.array2d(dtype=wp.vec3), density: wp.array2d(dtype=float),
-                         kernel_sum: wp.array2d(dtype=float)):
-    """Pressure [Pa], velocity [m/s], density [kg/m³] and the kernel sum at each probe point, into slot rows."""
-    p = wp.tid()
-    slot = sample_slot(clock, every)
-    if slot < 0 or slot >= pressure.shape[0]:
-        return
-    total, velocity_sum = fluid_sums_sorted(points[p], x, v, rho, cell_start, cell_end, g, c, cell_mass)
-    store_probe(slot, p, total, velocity_sum, c, pressure, velocity, density, kernel_sum)
-
-
-@wp.kernel
-def sample_probes_linked(points: wp.array(dtype=wp.vec3), x: wp.array(dtype=wp.vec3), v: wp.array(dtype=wp.vec3),
-                         rho: wp.array(dtype=float), head: wp.array(dtype=wp.int32),
-                         next_in_cell: wp.array(dtype=wp.int32), g: CellGrid, c: Constants,
-                         cell_mass: float, clock: wp.array(dtype=wp.int32), every: int, pressure: wp.array2d(dtype=float),
-                         velocity: wp.array2d(dtype=wp.vec3), density: wp.array2d(dtype=float),
-                         kernel_sum: wp.array2d(dtype=float)):
-    p = wp.tid()
-    slot = sample_slot(clock, every)
-    if slot < 0 or slot >= pressure.shape[0]:
-        return
-    total, velocity_sum = fluid_sums_linked(points[p], x, v, rho, head, next_in_cell, g, c, cell_mass)
-    store_probe(slot, p, total, velocity_sum, c, pressure, velocity, density, kernel_sum)
-
-
-@wp.kernel
-def sample_kernel_sums_sorted(points: wp.array(dtype=wp.vec3), x: wp.array(dtype=wp.vec3), v: wp.array(dtype=wp.vec3),
-                              rho: wp.array(dtype=float), cell_start: wp.array(dtype=wp.int32),
-                              cell_end: wp.array(dtype=wp.int32), g: CellGrid, c: Constants,
-                              cell_mass: float, clock: wp.array(dtype=wp.int32), every: int, kernel_sum: wp.array(dtype=float)):
-    """Σ_j V_j W at every point of every gauge line (scratch for `find_levels`)."""
-    p = wp.tid()
+def accumulate_fluid_sums_linked(points: wp.array(dtype=wp.vec3), x: wp.array(dtype=wp.vec3),
+                                 v: wp.array(dtype=wp.vec3), rho: wp.array(dtype=float),
+                                 head: wp.array(dtype=wp.int32), next_in_cell: wp.array(dtype=wp.int32),
+                                 g: CellGrid, c: Constants, cell_mass: float, clock: wp.array(dtype=wp.int32),
+                                 every: int, sums: wp.array(dtype=wp.vec3), velocity_sums: wp.array(dtype=wp.vec3)):
+    """`accumulate_fluid_sums_sorted` over the paper's per-cell linked lists."""
+    p, column = wp.tid()
     if sample_slot(clock, every) < 0:
         return
-    total, _ = fluid_sums_sorted(points[p], x, v, rho, cell_start, cell_end, g, c, cell_mass)
-    kernel_sum[p] = total[0]
+    xp = points[p]
+    ci = cell_of(xp, g)
+    cx = ci[0] + column / (2 * CELL_REACH + 1) - CELL_REACH
+    cy = ci[1] + column % (2 * CELL_REACH + 1) - CELL_REACH
+    if cx >= 0 and cx < g.dims[0] and cy >= 0 and cy < g.dims[1]:
+        for dz in range(-CELL_REACH, CELL_REACH + 1):
+            cz = ci[2] + dz
+            if cz >= 0 and cz < g.dims[2]:
+                j = head[cell_index(wp.vec3i(cx, cy, cz), g)]
+                while j >= 0:
+                    add_fluid_sums(p, xp, j, x, v, rho, c, cell_mass, sums, velocity_sums)
+                    j = next_in_cell[j]
 
 
 @wp.kernel
-def sample_kernel_sums_linked(points: wp.array(dtype=wp.vec3), x: wp.array(dtype=wp.vec3), v: wp.array(dtype=wp.vec3),
-                              rho: wp.array(dtype=float), head: wp.array(dtype=wp.int32),
-                              next_in_cell: wp.array(dtype=wp.int32), g: CellGrid, c: Constants,
-                              cell_mass: float, clock: wp.array(dtype=wp.int32), every: int, kernel_sum: wp.array(dtype=float)):
+def store_probes(sums: wp.array(dtype=wp.vec3), velocity_sums: wp.array(dtype=wp.vec3), c: Constants,
+                 clock: wp.array(dtype=wp.int32), every: int, pressure: wp.array2d(dtype=float),
+                 velocity: wp.array2d(dtype=wp.vec3), density: wp.array2d(dtype=float),
+                 kernel_sum: wp.array2d(dtype=float)):
+    """Pressure [Pa], velocity [m/s], density [kg/m³] and the kernel sum at each probe point, into slot rows, from
+    the sums `accumulate_fluid_sums_*` left; the sums are reset for the next sample."""
     p = wp.tid()
-    if sample_slot(clock, every) < 0:
+    slot = sample_slot(clock, every)
+    if slot < 0:
         return
-    total, _ = fluid_sums_linked(points[p], x, v, rho, head, next_in_cell, g, c, cell_mass)
-    kernel_sum[p] = total[0]
+    if slot < pressure.shape[0]:
+        store_probe(slot, p, sums[p], velocity_sums[p], c, pressure, velocity, density, kernel_sum)
+    sums[p] = wp.vec3(0.0)
+    velocity_sums[p] = wp.vec3(0.0)
 
 
 @wp.kernel
-def find_levels(kernel_sum: wp.array(dtype=float), starts: wp.array(dtype=wp.vec3), ends: wp.array(dtype=wp.vec3),
+def find_levels(sums: wp.array(dtype=wp.vec3), velocity_sums: wp.array(dtype=wp.vec3), starts: wp.array(dtype=wp.vec3), ends: wp.array(dtype=wp.vec3),
                 points_per_gauge: int, clock: wp.array(dtype=wp.int32), every: int, level: wp.array2d(dtype=float),
                 surface: wp.array2d(dtype=wp.vec3)):
     """Per gauge: the first point from its start where the kernel sum falls below SURFACE_KERNEL_SUM, linearly
     interpolated with the point before it. level: distance from the start [m]; 0 when the start is dry, the
     line's length when the whole line is wet. The first crossing, not the last: spray above the surface does
-    not lift the level."""
+    not lift the level. The sums `accumulate_fluid_sums_*` left along the line are reset for the next sample."""
     gauge = wp.tid()
     slot = sample_slot(clock, every)
-    if slot < 0 or slot >= level.shape[0]:
+    if slot < 0:
         return
     k0 = gauge * points_per_gauge
     fraction = float(1.0)
-    previous = kernel_sum[k0]
+    previous = sums[k0][0]
     if previous < SURFACE_KERNEL_SUM:
         fraction = 0.0
     else:
         for k in range(1, points_per_gauge):
-            current = kernel_sum[k0 + k]
+            current = sums[k0 + k][0]
             if current < SURFACE_KERNEL_SUM:
                 t = (previous - SURFACE_KERNEL_SUM) / (previous - current)
                 fraction = (float(k - 1) + t) / float(points_per_gauge - 1)
                 break
             previous = current
-    line = ends[gauge] - starts[gauge]
-    level[slot, gauge] = fraction * wp.length(line)
-    surface[slot, gauge] = starts[gauge] + fraction * line
+    for k in range(points_per_gauge):
+        sums[k0 + k] = wp.vec3(0.0)
+        velocity_sums[k0 + k] = wp.vec3(0.0)
+    if slot < level.shape[0]:
+        line = ends[gauge] - starts[gauge]
+        level[slot, gauge] = fraction * wp.length(line)
+        surface[slot, gauge] = starts[gauge] + fraction * line
 
 
 @wp.func

@@ -4,10 +4,11 @@ budget's largest gain, the elastic energy the start stores, and the max speed af
 
     python benchmarks/start_blast.py --device cpu                        # every scene in benchmarks/scenes
     python benchmarks/start_blast.py --device cpu --seeding block        # the seeding before the grid's lattice
+    python benchmarks/start_blast.py --device cpu --set physics.density_diffusion=0   # a remedy off in every scene
 
 --seeding block reproduces the earlier seeding (each block's own lattice from its lower corner) by replacing
 simulator.particles.grid_lattice for the run: the before/after of that remedy. Writes
-benchmarks/results/start-blast-<device>[-block].json and prints a table.
+benchmarks/results/start-blast-<device>[-block][-<key>=<value>...].json and prints a table.
 """
 
 from __future__ import annotations
@@ -27,6 +28,8 @@ import warp as wp  # noqa: E402
 
 from simulator import particles  # noqa: E402
 from simulator.run import run_scene  # noqa: E402
+from voxelizer.errors import SimulationError  # noqa: E402
+from voxelizer.scene import load_scene  # noqa: E402
 
 SCENES = ROOT / "benchmarks/scenes"
 
@@ -62,6 +65,8 @@ def main():
     parser.add_argument("--device", default=None)
     parser.add_argument("--scenes", default="", help="comma-separated scene files (default: benchmarks/scenes/*)")
     parser.add_argument("--seeding", choices=("grid", "block"), default="grid")
+    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                        help="a scene override in every scene (as a sweep's), e.g. physics.density_diffusion=0")
     parser.add_argument("--out", type=Path, default=None)
     args = parser.parse_args()
     wp.init()
@@ -69,12 +74,20 @@ def main():
     if args.seeding == "block":
         particles.grid_lattice = block_lattice
     scenes = [Path(s) for s in args.scenes.split(",") if s] or sorted(SCENES.glob("*.toml"))
+    overrides = {k: json.loads(v) for k, v in (item.split("=", 1) for item in args.set)}
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         for scene in scenes:
-            summary = run_scene(scene, output=Path(tmp) / f"{scene.stem}.h5", device=device,
-                                cache_directory=Path(tmp) / "cache")
-            row = dict(score(Path(tmp) / f"{scene.stem}.h5", summary), scene=scene.stem, seeding=args.seeding)
+            try:
+                summary = run_scene(load_scene(scene, overrides), output=Path(tmp) / f"{scene.stem}.h5",
+                                    device=device, cache_directory=Path(tmp) / "cache")
+            except SimulationError as error:  # a diverged scene is a result: the row says so, the rest still run
+                rows.append({"scene": scene.stem, "seeding": args.seeding, "overrides": overrides,
+                             "diverged": str(error)})
+                print(f"{scene.stem:<16} {args.seeding:<5} DIVERGED: {error}", flush=True)
+                continue
+            row = dict(score(Path(tmp) / f"{scene.stem}.h5", summary), scene=scene.stem, seeding=args.seeding,
+                       overrides=overrides)
             rows.append(row)
             late = row["max_speed_after_0.1s"]
             print(f"{scene.stem:<16} {args.seeding:<5} n={row['particles']:>6,}  max {row['max_speed']:.2f} m/s = "
@@ -84,8 +97,8 @@ def main():
                   flush=True)
     dev = wp.get_device(device)
     report = {"device": device, "card": dev.name, "warp": wp.__version__, "date": time.strftime("%Y-%m-%d"),
-              "seeding": args.seeding, "rows": rows}
-    suffix = "" if args.seeding == "grid" else "-block"
+              "seeding": args.seeding, "overrides": overrides, "rows": rows}
+    suffix = ("" if args.seeding == "grid" else "-block") + "".join(f"-{k.split('.')[-1]}={v}" for k, v in overrides.items())
     out = args.out or ROOT / f"benchmarks/results/start-blast-{device.split(':')[0]}{suffix}.json"
     out.write_text(json.dumps(report, indent=2) + "\n")
     print(f"wrote {out}")

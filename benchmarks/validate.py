@@ -4,6 +4,7 @@
     python benchmarks/validate.py --device cuda --spacings 0.01,0.005,0.0025  # finer, on a GPU
     python benchmarks/validate.py --device cuda --sound-factor 40              # a stiffer fluid: c0 = 40 √(2gH)
     python benchmarks/validate.py --device cuda --density summation            # the paper's summation density
+    python benchmarks/validate.py --device cpu --density-diffusion 0 --initial-density uniform   # issue 15's before
 
 Writes benchmarks/results/validate-<device>.json and prints a table.
 """
@@ -31,10 +32,14 @@ from simulator.run import run_scene  # noqa: E402
 CURVES = ROOT / "tests/data/validation"
 
 
-def physics(sound_factor, density, column_height: float) -> dict:
+def physics(sound_factor, density, column_height: float, diffusion=None, initial=None) -> dict:
     """The scene replacement for [physics]: c0 = sound_factor × √(2 g H) (None: the scene derives it,
-    params.SOUND_SPEED_FACTOR) and the density model (None: the scene's default)."""
+    params.SOUND_SPEED_FACTOR), the density model, δ-SPH's δ and the initial density (None: the scene's default)."""
     lines = []
+    if initial is not None:
+        lines.append(f'initial_density = "{initial}"')
+    if diffusion is not None:
+        lines.append(f"density_diffusion = {diffusion!r}")
     if sound_factor is not None:
         lines.append(f"sound_speed = {sound_factor * math.sqrt(2 * 9.81 * column_height)!r}")
     if density is not None:
@@ -105,6 +110,10 @@ def main():
                         help=f"c0 = F √(2 g H) in every run (default: the scenes' own, F = {SOUND_SPEED_FACTOR:g})")
     parser.add_argument("--density", choices=("summation", "continuity"), default=None,
                         help="the density model in every run (default: the scenes' own, continuity)")
+    parser.add_argument("--density-diffusion", type=float, default=None,
+                        help="δ-SPH's δ in every run (default: the scenes' own)")
+    parser.add_argument("--initial-density", choices=("hydrostatic", "uniform"), default=None,
+                        help="the start's density in every run (default: the scenes' own)")
     parser.add_argument("--out", type=Path, default=None)
     args = parser.parse_args()
     wp.init()
@@ -113,8 +122,12 @@ def main():
     warnings.simplefilter("ignore")
     report = {"device": device, "card": wp.get_device(device).name, "warp": wp.__version__,
               "date": time.strftime("%Y-%m-%d"), "sound_factor": args.sound_factor or SOUND_SPEED_FACTOR,
-              "density": args.density or "the scenes' default", "rows": rows}
+              "density": args.density or "the scenes' default",
+              "density_diffusion": "the scenes' default" if args.density_diffusion is None else args.density_diffusion,
+              "initial_density": args.initial_density or "the scenes' default", "rows": rows}
     variant_name = (f"-c{args.sound_factor:g}" if args.sound_factor else "") + (f"-{args.density}" if args.density else "")
+    variant_name += f"-delta{args.density_diffusion:g}" if args.density_diffusion is not None else ""
+    variant_name += f"-{args.initial_density}" if args.initial_density else ""
     out = args.out or ROOT / "benchmarks/results" / f"validate-{device.split(':')[0]}{variant_name}.json"
 
     def save():  # after every case: a run cut short keeps what it measured
@@ -123,14 +136,16 @@ def main():
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         for spacing in (float(s) for s in args.spacings.split(",") if s.strip()):
-            row = dam_break(tmp, spacing, device, **physics(args.sound_factor, args.density, 0.4))
+            row = dam_break(tmp, spacing, device, **physics(args.sound_factor, args.density, 0.4, args.density_diffusion,
+                                                             args.initial_density))
             rows.append(row)
             save()
             errs = ", ".join(f"{k[-12:]} {v['rms_relative_error']:.1%}" for k, v in row["front_error"].items())
             print(f"dam_break s={spacing} n={row['particles']}: front RMS {errs}; max density error "
                   f"{row['max_density_error']:.1%} (T ≤ 3: {row['max_density_error_compared']:.1%}); front at the 99% quantile {row['front_rms_quantile_99']:.1%} ({row['wall_s']:.0f} s)", flush=True)
         if args.tank_end > 0:  # 0: dam break only
-            row = tank(tmp, args.tank_spacing, args.tank_end, device, **physics(args.sound_factor, args.density, 0.3))
+            row = tank(tmp, args.tank_spacing, args.tank_end, device, **physics(args.sound_factor, args.density, 0.3, args.density_diffusion,
+                                                                               args.initial_density))
             rows.append(row)
             save()
             p = row["final_profile"]

@@ -70,7 +70,8 @@ def scene_command(scene_path, output, end_time, device, neighbors, collision, ca
     if removed["outside_domain"] or removed["inside_solid"]:
         click.echo(f"  removed at start: {removed['inside_solid']:,} inside solids, "
                    f"{removed['outside_domain']:,} outside the domain")
-    click.echo(f"  max density error {summary['max_density_error']:.2%}, wall contacts {summary['wall_contacts']:,}, "
+    click.echo(f"  density: compressed up to {summary['max_compression']:.2%}, expanded up to "
+               f"{summary['max_expansion']:.2%} (|ρ − ρ0| / ρ0); wall contacts {summary['wall_contacts']:,}, "
                f"particles inside solids {summary['inside_solid']}"
                + (f", moved out of solids {summary['rescued']:,}" if summary.get("rescued") else ""))
     click.echo(f"  energy (kinetic + potential + elastic) {summary['energy_change']:+.2%} since the start, "

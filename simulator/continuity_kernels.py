@@ -12,6 +12,18 @@ counts the missing neighbours: the top layer keeps the lattice's spacing. What i
 The rate is taken with the velocities after the kick (v^{n+1}, at the positions the neighbour lists hold): the
 density then advances like the positions do (symplectic Euler); with the velocities before it the acoustic
 oscillation between pressure and density grows every step (forward Euler) and the tank blows up within 0.1 s.
+
+Density diffusion (δ-SPH; physics.density_diffusion = δ; its pair term `sph_kernels.density_diffusion_pair`,
+summed in the acceleration pass, which reads the same positions and densities of the step's start: a second read
+of ρ_j here cost 23% of a step at 1M particles on an H100): the rate gains δ (h/2) c0 ∇²(ρ − ρ_H), with Brookshaw's
+Laplacian 2 Σ_j V (ρ_ij − ρ_H,ij) (x_ij · ∇W_ij) / (r² + η²) over fluid neighbours only (Molteni & Colagrossi
+2009; the hydrostatic part ρ_H,ij = (ρ0 / k) g · x_ij is Fourtakas et al. 2019's, DualSPHysics' "DDT" form, so
+that still water's density gradient is not diffused away). V = m / ρ0, not DualSPHysics' m / ρ_j: the pair terms
+are then antisymmetric (the diffusion moves density, Σ ρ stays), and a neighbour whose density has fallen (spray,
+ρ down to 0.4 ρ0) does not raise the diffusion number: with m / ρ_j the explicit diffusion went unstable there
+(benchmarks/scenes/dragon_pour.toml diverged at t = 0.26 s, compressed 810%, at δ = 0.1). Why: the integrated density carries every impact's
+noise and drifts where a particle leaves the bulk (a droplet keeps the low density it left with, and the pressure
+clamp gives nothing to pull it back): a diffused density relaxes back to its neighbours'.
 """
 
 import warp as wp
@@ -87,7 +99,11 @@ def compute_density_rate_linked(x: wp.array(dtype=wp.vec3), v: wp.array(dtype=wp
 
 
 @wp.kernel
-def integrate_density(rho: wp.array(dtype=float), rate: wp.array(dtype=float), dt: float,
-                      rho_new: wp.array(dtype=float)):
+def integrate_density(rho: wp.array(dtype=float), rate: wp.array(dtype=float), diffusion: wp.array(dtype=float),
+                      dt: float, rho_new: wp.array(dtype=float)):
+    """ρ' = ρ + (dρ/dt + the diffusion's rate) dt; `diffusion` has one entry per particle, or none (δ = 0)."""
     i = wp.tid()
-    rho_new[i] = rho[i] + rate[i] * dt
+    if diffusion.shape[0] > 0:
+        rho_new[i] = rho[i] + (rate[i] + diffusion[i]) * dt
+    else:
+        rho_new[i] = rho[i] + rate[i] * dt

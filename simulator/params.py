@@ -15,6 +15,9 @@ SOUND_SPEED_FACTOR = 20.0
 #: time-step limits besides the CFL condition (Monaghan 1992; Morris et al. 1997)
 FORCE_FACTOR = 0.25
 VISCOUS_FACTOR = 0.125
+#: δ-SPH's explicit diffusion needs dt ≤ F (h/2)² / D, D = δ (h/2) c0: the cup pour (benchmarks/scenes/tuning)
+#: ran stable at D dt / (h/2)² = 0.16 and 0.24 and went unstable at 0.32 (ρ down to 0.15 ρ0, 5.8× free fall)
+DIFFUSION_FACTOR = 0.2
 
 
 @dataclasses.dataclass(frozen=True)
@@ -29,10 +32,13 @@ class SimParams:
     gradient (`gradient_scale`; 1 for "muller", which is kept as the paper writes it), where "consistent" starts:
     it measures the correction on the fluid's own arrangement once a frame (gradient_kernels.py).
     density: "summation" (the paper's Σ m W each step) or "continuity" (integrated, continuity_kernels.py).
-    gravity: [m/s²]. dt: time step [s]. dt_limit: the CFL/force/viscous bound [s].
+    gravity: [m/s²]. dt: time step [s]. dt_limit: the CFL/force/viscous/diffusion bound [s].
     fixed_dt: whether the scene fixed dt. frame_dt: simulated time between output frames [s]. end_time [s].
     column_height: H [m], the tallest fluid column above the lowest point, which sets the expected speed √(2gH).
     initial_speed: the fastest [[fluid]] block's initial speed [m/s].
+    density_diffusion: δ-SPH's δ (0: none; continuity_kernels.py).
+    initial_density: "hydrostatic" (resting water starts at its depth's density, particles.hydrostatic_densities)
+    or "uniform" (ρ0).
     """
 
     spacing: float
@@ -55,6 +61,8 @@ class SimParams:
     gradient_scale: float
     density: str = "summation"
     initial_speed: float = 0.0
+    density_diffusion: float = 0.0
+    initial_density: str = "uniform"
 
     def as_dict(self) -> dict:
         return dataclasses.asdict(self)
@@ -98,9 +106,11 @@ def gradient_scale(spacing: float, h: float, mass: float, rest_density: float) -
 
 
 def time_step_limit(h: float, sound_speed: float, max_speed: float, viscosity: float, rest_density: float,
-                    gravity: float, cfl: float) -> float:
-    """The smallest of the CFL, body-force and viscous-diffusion limits [s]."""
+                    gravity: float, cfl: float, density_diffusion: float = 0.0) -> float:
+    """The smallest of the CFL, body-force, viscous-diffusion and density-diffusion limits [s]."""
     limits = [cfl * h / (sound_speed + max_speed)]
+    if density_diffusion > 0:
+        limits.append(DIFFUSION_FACTOR * (0.5 * h) / (density_diffusion * sound_speed))
     if gravity > 0:
         limits.append(FORCE_FACTOR * math.sqrt(h / gravity))
     if viscosity > 0:
@@ -127,7 +137,8 @@ def derive(scene, domain_lower: np.ndarray) -> SimParams:
     else:
         sound_speed = physics["sound_speed"] or SOUND_SPEED_FACTOR * max(expected_speed, 1e-3)
         stiffness = sound_speed**2
-    dt_limit = time_step_limit(h, sound_speed, expected_speed, physics["viscosity"], rho0, g, timing["cfl"])
+    dt_limit = time_step_limit(h, sound_speed, expected_speed, physics["viscosity"], rho0, g, timing["cfl"],
+                               physics["density_diffusion"])
     dt = timing["dt"] if timing["dt"] is not None else dt_limit
     frame_dt = 1.0 / timing["output_rate"]
     formulation = physics["formulation"]
@@ -138,7 +149,8 @@ def derive(scene, domain_lower: np.ndarray) -> SimParams:
                      gravity=tuple(gravity.tolist()), dt=min(dt, frame_dt), dt_limit=dt_limit,
                      fixed_dt=timing["dt"] is not None, frame_dt=frame_dt, end_time=timing["end"],
                      column_height=column, cfl=timing["cfl"], artificial_viscosity=physics["artificial_viscosity"], formulation=formulation,
-                     gradient_scale=scale, density=physics["density"],
+                     gradient_scale=scale, density=physics["density"], density_diffusion=physics["density_diffusion"],
+                     initial_density=physics["initial_density"],
                      initial_speed=float(max((np.linalg.norm(b.velocity) for b in scene.fluid), default=0.0)))
 
 

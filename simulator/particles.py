@@ -33,15 +33,15 @@ def grid_lattice(lower, upper, spacing: float, grid: VoxelGrid) -> np.ndarray:
 
 def seed(blocks, spacing: float, grid: VoxelGrid):
     """Particles of all fluid blocks, on the grid's lattice (`grid_lattice`). Returns (positions (N, 3),
-    velocities (N, 3), removed counts dict).
+    velocities (N, 3), removed counts dict, the index of each particle's block (N,)).
 
     A particle is removed when it starts outside the grid (the domain) or in a solid voxel; a user sees how many.
     """
-    positions, velocities = [], []
+    positions, velocities, block_of = [], [], []
     removed = {"outside_domain": 0, "inside_solid": 0}
     solid = grid.solid()
     shape = np.asarray(grid.shape)
-    for block in blocks:
+    for index, block in enumerate(blocks):
         # the kernels hold positions in float32 and find voxels as (x - origin) · (1 / d) in float64: decide here the
         # same way, or a lattice point on a voxel face can start in a voxel the kernels call solid
         points = grid_lattice(block.lower, block.upper, spacing, grid).astype(np.float32).astype(np.float64)
@@ -53,6 +53,58 @@ def seed(blocks, spacing: float, grid: VoxelGrid):
         removed["inside_solid"] += int(np.count_nonzero(~free))
         positions.append(points[free])
         velocities.append(np.broadcast_to(np.asarray(block.velocity, float), (int(free.sum()), 3)))
+        block_of.append(np.full(int(free.sum()), index))
     if not positions:
-        return np.zeros((0, 3)), np.zeros((0, 3)), removed
-    return np.concatenate(positions), np.concatenate(velocities), removed
+        return np.zeros((0, 3)), np.zeros((0, 3)), removed, np.zeros(0, int)
+    return np.concatenate(positions), np.concatenate(velocities), removed, np.concatenate(block_of)
+
+
+def hydrostatic_densities(positions, velocities, block_of, spacing: float, grid: VoxelGrid, gravity,
+                          rest_density: float, stiffness: float) -> np.ndarray:
+    """Each seeded particle's density under the still water above it: ρ0 + ρ0 |g| depth / k (p = k (ρ − ρ0) =
+    ρ0 |g| depth), for the particles that rest on something; ρ0 for the rest. (N,) float64.
+
+    Depth is from the top of the particle's block (its highest particle + s/2: a block's top is flat) down to it,
+    along gravity. A particle rests when its block starts still and the run of particles below it in its lattice
+    column (gaps under 1.5 s) ends on a solid voxel or the domain's wall within a spacing: water released in the
+    air is in free fall, at zero pressure, and starts at ρ0.
+
+    Why: a block that starts at ρ0 everywhere falls under gravity until its pressure holds it, and rings: the
+    acoustic oscillation of a column of height H reaches ~g H / c0 (0.06 m/s in a 0.3 m tank) and needs a second
+    to calm. Started at its hydrostatic density (the continuity density carries it) still water starts still."""
+    x = np.asarray(positions, float)
+    rho = np.full(len(x), float(rest_density))
+    g = np.asarray(gravity, float)
+    g_norm = float(np.linalg.norm(g))
+    if g_norm == 0.0 or len(x) == 0:
+        return rho
+    up = -g / g_norm
+    # two axes across gravity: columns are the particles sharing both lattice coordinates (the lattice's own
+    # axes when gravity is along one, as in every shipped scene)
+    axis = int(np.argmax(np.abs(up)))
+    across = (np.eye(3)[[a for a in range(3) if a != axis]] if np.isclose(abs(up[axis]), 1.0)
+              else np.linalg.svd(up[None, :])[2][1:])
+    height = x @ up
+    column = np.round(x @ across.T / spacing).astype(np.int64)
+    solid = grid.solid()
+    shape = np.asarray(grid.shape)
+    still = np.linalg.norm(np.asarray(velocities, float), axis=1) == 0.0
+    for block in np.unique(block_of):
+        members = np.flatnonzero((block_of == block) & still)
+        if len(members) == 0:
+            continue
+        top = height[members].max() + 0.5 * spacing
+        order = members[np.lexsort((height[members], column[members, 1], column[members, 0]))]
+        key = column[order]
+        new_run = np.ones(len(order), bool)  # a run starts at a new column or above a gap
+        new_run[1:] = np.any(key[1:] != key[:-1], axis=1) | (np.diff(height[order]) > 1.5 * spacing)
+        run_id = np.cumsum(new_run) - 1
+        bottoms = order[new_run]
+        below = x[bottoms] - up * spacing
+        idx = np.floor((below - np.asarray(grid.origin)) / grid.voxel_size).astype(np.int64)
+        outside = np.any((idx < 0) | (idx >= shape), axis=1)
+        inside = np.clip(idx, 0, shape - 1)
+        supported = outside | solid[inside[:, 0], inside[:, 1], inside[:, 2]]
+        resting = order[supported[run_id]]
+        rho[resting] = rest_density * (1.0 + g_norm * (top - height[resting]) / stiffness)
+    return rho

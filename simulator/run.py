@@ -19,7 +19,7 @@ from voxelizer.scene import Scene, load_scene
 
 from . import observe
 from . import params as sim_params
-from .particles import seed
+from .particles import hydrostatic_densities, seed
 from .solver import Solver
 from .writer import TrajectoryWriter, xdmf_path
 
@@ -60,7 +60,7 @@ def prepare(scene_path, *, device=None, neighbors="sorted", collision="swept", c
     on_stage("voxel file")
     outcome = pipeline.voxelize(pipeline.request_for_scene(scene), cache_directory=cache_directory, device=device)
     grid = voxelizer.load(outcome.path)
-    positions, velocities, removed = seed(scene.fluid, scene.particle_spacing, grid)
+    positions, velocities, removed, block_of = seed(scene.fluid, scene.particle_spacing, grid)
     if len(positions) == 0:
         raise SceneError(f"{scene.path}: no fluid particle can start: {removed['outside_domain']} lie outside the "
                          f"domain and {removed['inside_solid']} inside solids; move the [[fluid]] blocks")
@@ -68,8 +68,13 @@ def prepare(scene_path, *, device=None, neighbors="sorted", collision="swept", c
     substeps = max(int(math.ceil(params.frame_dt / params.dt - 1e-9)), 1)
     upper = np.asarray(grid.origin) + np.asarray(grid.shape) * grid.voxel_size
     solid_packed = np.frombuffer(fileformat.pack_bits(grid.solid()), np.uint8)
+    densities = None
+    if params.initial_density == "hydrostatic":
+        densities = hydrostatic_densities(positions, velocities, block_of, scene.particle_spacing, grid,
+                                          params.gravity, params.rest_density, params.stiffness)
     solver = Solver(params, positions, velocities, solid_packed, grid.shape, grid.origin, grid.voxel_size,
-                    (np.asarray(grid.origin), upper), neighbors=neighbors, collision=collision, device=device)
+                    (np.asarray(grid.origin), upper), neighbors=neighbors, collision=collision, device=device,
+                    densities=densities)
     dt = params.frame_dt / substeps
     attach_observers(solver, observe.plan_for_scene(scene, grid, dt, substeps), grid)
     return Setup(scene, grid, outcome, params, solver, removed, dt, substeps)
@@ -115,8 +120,8 @@ def run_scene(scene_path, *, output=None, end_time=None, device=None, neighbors=
         "observables": [item.path for item in observers.series()] if observers else [],
     }
     on_stage("simulating")
-    worst = {"max_density_error": 0.0, "inside_solid": 0, "wall_contacts": 0, "rescued": 0, "energy_gain": 0.0,
-             "energy_change": 0.0}
+    worst = {"max_density_error": 0.0, "max_compression": 0.0, "max_expansion": 0.0, "inside_solid": 0,
+             "wall_contacts": 0, "rescued": 0, "energy_gain": 0.0, "energy_change": 0.0}
     warned = set()
     started = time.perf_counter()
     try:
@@ -137,7 +142,8 @@ def run_scene(scene_path, *, output=None, end_time=None, device=None, neighbors=
             samples = observers.collect(first_step, solver.steps_done) if observers else None
             writer.append(frame * params.frame_dt, solver.steps_done, *with_pressure(solver.state(), params), diag,
                           samples, dt)
-            worst["max_density_error"] = max(worst["max_density_error"], diag["max_density_error"])
+            for key in ("max_density_error", "max_compression", "max_expansion"):
+                worst[key] = max(worst[key], diag[key])
             worst["inside_solid"] = max(worst["inside_solid"], diag["inside_solid"])
             worst["wall_contacts"] += diag["wall_contacts"]
             if diag["rescued"] and not worst["rescued"]:
@@ -242,15 +248,20 @@ def _divergence(diag: dict, params) -> str:
 
 def _instability_message(frame, t, symptom, diag, previous, params, dt) -> str:
     speed = previous["max_speed"]
-    limit = sim_params.time_step_limit(params.h, params.sound_speed, speed, params.viscosity, params.rest_density,
-                                       float(np.linalg.norm(params.gravity)), params.cfl)
+    args = (params.h, params.sound_speed, speed, params.viscosity, params.rest_density,
+            float(np.linalg.norm(params.gravity)), params.cfl)
+    limit = sim_params.time_step_limit(*args)
+    with_diffusion = sim_params.time_step_limit(*args, params.density_diffusion)
     if dt > limit:
         cause = (f"the time step dt = {dt:.3g} s exceeds the CFL limit {limit:.3g} s "
                  f"(h = {params.h:.3g} m, sound speed {params.sound_speed:.3g} m/s, last max speed {speed:.3g} m/s); "
                  "remove [time] dt to use the CFL step")
+    elif dt > with_diffusion:
+        cause = (f"the time step dt = {dt:.3g} s exceeds the density diffusion's limit {with_diffusion:.3g} s "
+                 f"(δ = {params.density_diffusion:g}); remove [time] dt or lower [physics] density_diffusion")
     else:
-        cause = (f"the time step dt = {dt:.3g} s is within the CFL limit {limit:.3g} s; check the stiffness and "
-                 "viscosity against the flow")
+        cause = (f"the time step dt = {dt:.3g} s is within the CFL limit {with_diffusion:.3g} s; check the stiffness "
+                 "and viscosity against the flow")
     kept = "frame 0 is kept" if frame == 1 else f"frames 0-{frame - 1} are kept"
     return (f"the run diverged in frame {frame} (t = {t:.4g} s): {symptom}; likely cause: {cause}; "
             f"{kept}, frame {frame} was not written")

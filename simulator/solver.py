@@ -26,7 +26,8 @@ COLLISIONS = ("swept", "point", "none")
 def frame_diagnostics(x: wp.array(dtype=wp.vec3), v: wp.array(dtype=wp.vec3), rho: wp.array(dtype=float),
                       rest_density: float, f: ck.VoxelField, out_float: wp.array(dtype=float),
                       out_int: wp.array(dtype=wp.int32)):
-    """out_float: [max speed, max compression (ρ − ρ0)/ρ0, sum |ρ − ρ0|/ρ0]; out_int: [inside solid, non-finite]."""
+    """out_float: [max speed, max compression (ρ − ρ0)/ρ0, sum |ρ − ρ0|/ρ0, max expansion (ρ0 − ρ)/ρ0];
+    out_int: [inside solid, non-finite]."""
     i = wp.tid()
     xi = x[i]
     vi = v[i]
@@ -36,6 +37,7 @@ def frame_diagnostics(x: wp.array(dtype=wp.vec3), v: wp.array(dtype=wp.vec3), rh
     wp.atomic_max(out_float, 0, wp.length(vi))
     err = (rho[i] - rest_density) / rest_density
     wp.atomic_max(out_float, 1, err)
+    wp.atomic_max(out_float, 3, -err)
     wp.atomic_add(out_float, 2, wp.abs(err))
     if ck.solid_at(xi, f):
         wp.atomic_add(out_int, 0, 1)
@@ -57,6 +59,9 @@ def make_constants(p: SimParams, voxel_size: float) -> sk.Constants:
     c.av_alpha_c0 = p.artificial_viscosity * p.sound_speed
     c.av_h = 0.5 * p.h  # the smoothing length of the usual kernels is half of Müller's support radius
     c.muller = 1 if p.formulation == "muller" else 0
+    # diffusion acts on the integrated (continuity) density only: the summation recomputes it every step
+    c.diffusion = p.density_diffusion * c.av_h * p.sound_speed if p.density == "continuity" else 0.0
+    c.hydrostatic = p.rest_density / p.stiffness
     return c
 
 
@@ -80,10 +85,11 @@ class Solver:
     positions, velocities: (N, 3) float [m], [m/s]. solid_packed: the .vox solid plane packed along z.
     domain: (lower, upper) of the voxel grid [m] (its walls). neighbors: "sorted" or "linked".
     collision: "swept" (the paper's), "point" (current position only: the failure mode), "none".
+    densities: the continuity density's start (N,) [kg/m³] (None: ρ0; the summation recomputes it).
     """
 
     def __init__(self, params: SimParams, positions, velocities, solid_packed, grid_shape, grid_origin, voxel_size,
-                 domain, neighbors="sorted", collision="swept", device=None):
+                 domain, neighbors="sorted", collision="swept", device=None, densities=None):
         if collision not in COLLISIONS:
             raise ValueError(f"unknown collision {collision!r}; known: {', '.join(COLLISIONS)}")
         self.device = wp.get_device(device)
@@ -105,12 +111,17 @@ class Solver:
         # state buffer, starting at ρ0) and integrated
         self.continuity = params.density == "continuity"
         self.rho_buf = [wp.full(self.n, params.rest_density, dtype=float, device=dev) for _ in range(1 + self.continuity)]
+        if densities is not None and self.continuity:  # the start's densities (N,) [kg/m³]; default ρ0
+            self.rho_buf[0].assign(np.asarray(densities, np.float32))
         self.rho = self.rho_buf[0]
         self.rate = wp.zeros(self.n if self.continuity else 0, dtype=float, device=dev)
+        # δ-SPH's share of the rate, from the acceleration pass (none when δ = 0)
+        self.diffusion = wp.zeros(self.n if self.continuity and params.density_diffusion > 0 else 0, dtype=float,
+                                  device=dev)
         self.gradient = GradientCalibration(params, self.constants, self.n, dev)
         self.acc = wp.zeros(self.n, dtype=wp.vec3, device=dev)
         self.contacts = wp.zeros(2, dtype=wp.int32, device=dev)  # [wall contacts, rescued from a solid voxel]
-        self.diag_float = wp.zeros(3, dtype=float, device=dev)
+        self.diag_float = wp.zeros(4, dtype=float, device=dev)
         self.diag_int = wp.zeros(2, dtype=wp.int32, device=dev)
         self.energy = wp.zeros(3, dtype=wp.float64, device=dev)  # kinetic, potential, elastic [J]
         g = np.asarray(params.gravity, float)
@@ -166,7 +177,7 @@ class Solver:
         accel = sk.compute_acceleration_linked if self.neighbors.name == "linked" else sk.compute_acceleration_sorted
         wp.launch(accel, dim=n, device=dev, inputs=[self.x[a], self.v[a], self.rho, *lists, g, c,
                                                     *self.wall.with_density(), self.gradient.scale],
-                  outputs=[self.acc])
+                  outputs=[self.acc, self.diffusion])
         wp.launch(sk.kick_drift, dim=n, device=dev, inputs=[self.x[a], self.v[a], self.acc, dt],
                   outputs=[self.x[b], self.v[b]])
         if self.collision == "swept":
@@ -179,7 +190,7 @@ class Solver:
             rate = dk.compute_density_rate_linked if self.neighbors.name == "linked" else dk.compute_density_rate_sorted
             wp.launch(rate, dim=n, device=dev, inputs=[self.x[a], self.v[b], *lists, g, c, *self.wall.ranges()],
                       outputs=[self.rate])
-            wp.launch(dk.integrate_density, dim=n, device=dev, inputs=[self.rho_buf[a], self.rate, dt],
+            wp.launch(dk.integrate_density, dim=n, device=dev, inputs=[self.rho_buf[a], self.rate, self.diffusion, dt],
                       outputs=[self.rho_buf[b]])
             self.rho = self.rho_buf[b]
         if self.observers is not None:
@@ -273,7 +284,10 @@ class Solver:
         it = self.diag_int.numpy()
         contacts, rescued = (int(c) for c in self.contacts.numpy())
         self.contacts.zero_()
-        return {"max_speed": float(fl[0]), "max_density_error": float(max(fl[1], 0.0)),
+        compression, expansion = float(max(fl[1], 0.0)), float(max(fl[3], 0.0))
+        # max_density_error: the name sweeps and old files know, the compression (what stiffness bounds)
+        return {"max_speed": float(fl[0]), "max_density_error": compression, "max_compression": compression,
+                "max_expansion": expansion,
                 "mean_density_error": float(fl[2]) / max(self.n, 1), "inside_solid": int(it[0]),
                 "nonfinite": int(it[1]), "wall_contacts": contacts, "rescued": rescued,
                 "energy_kinetic": float(energy[0]), "energy_potential": float(energy[1]),

@@ -35,7 +35,9 @@ class Constants:
     voxel's volume);
     av_alpha_c0: Monaghan's artificial viscosity α times the sound speed [m/s]; av_h: its length scale [m];
     muller: 1 for the paper's formulation, 0 for the consistent one (the pressure gradient's correction is no
-    constant: the acceleration kernels read it from the device, gradient_kernels.py)."""
+    constant: the acceleration kernels read it from the device, gradient_kernels.py);
+    diffusion: δ-SPH's δ (h/2) c0 [m²/s], 0 for none; hydrostatic: ρ0 / k [kg s²/m⁵], the density gradient per
+    unit of g · x in still water (both continuity_kernels.py)."""
 
     h: float
     h2: float
@@ -51,6 +53,8 @@ class Constants:
     av_alpha_c0: float
     av_h: float
     muller: int
+    diffusion: float
+    hydrostatic: float
 
 
 @wp.struct
@@ -153,6 +157,17 @@ def pair_force(xi: wp.vec3, vi: wp.vec3, pi: float, rhoi: float, xj: wp.vec3, vj
         mu = c.av_h * approach / (r * r + 0.01 * c.av_h * c.av_h)
         f += grad * (c.av_alpha_c0 * mu * rhoi / (0.5 * (rhoi + rhoj)))
     return f
+
+
+@wp.func
+def density_diffusion_pair(xi: wp.vec3, rhoi: float, xj: wp.vec3, rhoj: float, c: Constants) -> float:
+    """δ-SPH's rate on i from fluid neighbour j [kg/(m³ s)]: δ (h/2) c0 · 2 V (ρ_ij − ρ_H,ij) (x_ij · ∇W) / (r² + η²),
+    V = m / ρ0, ρ_H,ij = (ρ0 / k) g · x_ij (continuity_kernels.py says why each)."""
+    d = xi - xj
+    r = wp.length(d)
+    jump = rhoi - rhoj - c.hydrostatic * wp.dot(c.gravity, d)
+    grad = grad_w_spiky(d, r, c)
+    return c.diffusion * 2.0 * (c.mass / c.rest_density) * jump * wp.dot(d, grad) / (r * r + 0.01 * c.av_h * c.av_h)
 
 
 @wp.func
@@ -281,8 +296,10 @@ def compute_acceleration_linked(x: wp.array(dtype=wp.vec3), v: wp.array(dtype=wp
                                 head: wp.array(dtype=wp.int32), next_in_cell: wp.array(dtype=wp.int32), g: CellGrid,
                                 c: Constants, wall_x: wp.array(dtype=wp.vec3), wall_rho: wp.array(dtype=float),
                                 wall_start: wp.array(dtype=wp.int32), wall_end: wp.array(dtype=wp.int32),
-                                pressure_scale: wp.array(dtype=float), a: wp.array(dtype=wp.vec3)):
-    """Eq. 2 with the sign note: a = g + (F_pressure + F_viscosity) / ρ."""
+                                pressure_scale: wp.array(dtype=float), a: wp.array(dtype=wp.vec3),
+                                diffusion: wp.array(dtype=float)):
+    """Eq. 2 with the sign note: a = g + (F_pressure + F_viscosity) / ρ; and δ-SPH's density rate into
+    `diffusion` when c.diffusion > 0 (the same neighbours, positions and densities)."""
     i = wp.tid()
     xi = x[i]
     vi = v[i]
@@ -290,6 +307,7 @@ def compute_acceleration_linked(x: wp.array(dtype=wp.vec3), v: wp.array(dtype=wp
     scale = pressure_scale[0]  # the gradient correction, measured on the device (gradient_kernels.py)
     ci = cell_of(xi, g)
     force = wp.vec3(0.0)
+    diffused = float(0.0)
     for dx in range(-CELL_REACH, CELL_REACH + 1):
         for dy in range(-CELL_REACH, CELL_REACH + 1):
             for dz in range(-CELL_REACH, CELL_REACH + 1):
@@ -299,9 +317,13 @@ def compute_acceleration_linked(x: wp.array(dtype=wp.vec3), v: wp.array(dtype=wp
                     while j >= 0:
                         if j != i:
                             force += pair_force(xi, vi, pi, rho[i], x[j], v[j], rho[j], c, scale)
+                            if c.diffusion > 0.0:
+                                diffused += density_diffusion_pair(xi, rho[i], x[j], rho[j], c)
                         j = next_in_cell[j]
     a[i] = c.gravity + force * (c.mass / rho[i]) + wall_acceleration(xi, vi, pi, rho[i], wall_x, wall_rho, wall_start,
                                                                       wall_end, g, c, scale)
+    if c.diffusion > 0.0:
+        diffusion[i] = diffused
 
 
 @wp.kernel
@@ -309,7 +331,8 @@ def compute_acceleration_sorted(x: wp.array(dtype=wp.vec3), v: wp.array(dtype=wp
                                 cell_start: wp.array(dtype=wp.int32), cell_end: wp.array(dtype=wp.int32), g: CellGrid,
                                 c: Constants, wall_x: wp.array(dtype=wp.vec3), wall_rho: wp.array(dtype=float),
                                 wall_start: wp.array(dtype=wp.int32), wall_end: wp.array(dtype=wp.int32),
-                                pressure_scale: wp.array(dtype=float), a: wp.array(dtype=wp.vec3)):
+                                pressure_scale: wp.array(dtype=float), a: wp.array(dtype=wp.vec3),
+                                diffusion: wp.array(dtype=float)):
     i = wp.tid()
     xi = x[i]
     vi = v[i]
@@ -317,6 +340,7 @@ def compute_acceleration_sorted(x: wp.array(dtype=wp.vec3), v: wp.array(dtype=wp
     scale = pressure_scale[0]  # the gradient correction, measured on the device (gradient_kernels.py)
     ci = cell_of(xi, g)
     force = wp.vec3(0.0)
+    diffused = float(0.0)
     for dx in range(-CELL_REACH, CELL_REACH + 1):
         for dy in range(-CELL_REACH, CELL_REACH + 1):
             cx = ci[0] + dx
@@ -327,8 +351,12 @@ def compute_acceleration_sorted(x: wp.array(dtype=wp.vec3), v: wp.array(dtype=wp
                 for j in range(cell_start[first], cell_end[last]):
                     if j != i:
                         force += pair_force(xi, vi, pi, rho[i], x[j], v[j], rho[j], c, scale)
+                        if c.diffusion > 0.0:
+                            diffused += density_diffusion_pair(xi, rho[i], x[j], rho[j], c)
     a[i] = c.gravity + force * (c.mass / rho[i]) + wall_acceleration(xi, vi, pi, rho[i], wall_x, wall_rho, wall_start,
                                                                       wall_end, g, c, scale)
+    if c.diffusion > 0.0:
+        diffusion[i] = diffused
 
 
 @wp.kernel

@@ -21,7 +21,7 @@ STATUSES = ("done", "failed", "pending")
 CASE_COLUMNS = ("index", "case", "scene")
 #: after the case's own columns and its parameters; docs/sweep-format.md says what each holds
 COLUMNS = ("status", "reused", "wall_s", "steps", "steps_per_s", "particle_steps_per_s", "particles", "frames",
-           "max_density_error", "inside_solid", "rescued", "wall_contacts", "removed_inside_solid", "removed_outside_domain",
+           "max_density_error", "max_compression", "max_expansion", "inside_solid", "rescued", "wall_contacts", "removed_inside_solid", "removed_outside_domain",
            "vox_from_cache", "device", "worker", "output", "error")
 #: after the statistics' columns (a sweep with [[statistic]] tables only): why a statistic's cell is empty
 NOTE_COLUMN = "statistics_note"
@@ -40,6 +40,7 @@ def row(case, record: dict | None, folder: Path, statistics=()) -> dict:
         "wall_s": record.get("wall_s"), "steps": run.get("steps"), "steps_per_s": run.get("steps_per_s"),
         "particle_steps_per_s": run.get("particle_steps_per_s"), "particles": run.get("particles"),
         "frames": run.get("frames_written"), "max_density_error": run.get("max_density_error"),
+        "max_compression": run.get("max_compression"), "max_expansion": run.get("max_expansion"),
         "inside_solid": run.get("inside_solid"), "rescued": run.get("rescued"), "wall_contacts": run.get("wall_contacts"),
         "removed_inside_solid": removed.get("inside_solid"), "removed_outside_domain": removed.get("outside_domain"),
         "vox_from_cache": run.get("vox_from_cache"), "device": run.get("device"), "worker": record.get("worker"),

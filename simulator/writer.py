@@ -24,7 +24,8 @@ from pathlib import Path
 import h5py
 import numpy as np
 
-OBSERVABLES = ("dt", "max_density_error", "mean_density_error", "max_speed", "wall_contacts", "inside_solid", "rescued",
+OBSERVABLES = ("dt", "max_density_error", "max_compression", "max_expansion", "mean_density_error", "max_speed",
+               "wall_contacts", "inside_solid", "rescued",
                "energy_kinetic", "energy_potential", "energy_elastic", "energy_total", "energy_change")
 
 

@@ -95,7 +95,10 @@ def test_still_water_in_a_mesh_tank_starts_and_stays_still(tmp_path):
     bound = 0.05 * math.sqrt(9.81 * column)
     assert speed[time >= 0.1].max() < bound, (f"max speed after 0.1 s {speed[time >= 0.1].max():.3f} m/s, "
                                               f"0.05 √(gH) = {bound:.3f} m/s")
-    assert elastic0 < 1e-6 * potential0, f"the start stores {elastic0:.3g} J in compression (off the lattice: 2.95 J)"
+    # the hydrostatic start stores the still column's own compression, g H / (2 c0²) of its potential energy
+    # (0.02% here); off the grid's lattice the wall samples stored 2.95 J, 58% of it
+    assert elastic0 < 1e-3 * potential0, (f"the start stores {elastic0:.3g} J in compression, "
+                                          f"{elastic0 / potential0:.2%} of its potential energy (off the lattice: 58%)")
     assert summary["energy_gain"] < 0.01
 
 

@@ -48,8 +48,9 @@ def test_tank_at_rest_stays_at_rest(tank_runs):
     assert np.all((x >= 0.0) & (x <= np.array([0.4, 0.4, 0.2]))), "every particle stays in the tank"
     assert inside.max() == 0
     mean = speed.mean(axis=1)
-    # the cubic lattice settles under gravity (its top layers sink by a third of a spacing), then calms down
-    assert mean[-1] < 0.4 * mean.max(), f"mean speed {mean[-1]:.3f} m/s at the end, peak {mean.max():.3f} m/s"
+    # started at its hydrostatic density the column does not ring (tests/test_initial_state.py); the cubic lattice
+    # still rearranges a little at the walls
+    assert mean.max() < 0.01 * scale, f"mean speed up to {mean.max():.4f} m/s"
     assert mean[-1] < 0.02 * scale, f"mean speed {mean[-1]:.3f} m/s after 1 s"
     assert speed[-1].max() < 0.15 * scale, f"max speed {speed[-1].max():.3f} m/s after 1 s"
     assert abs(x[-1][:, 1].mean() - x[0][:, 1].mean()) < 0.01, "the pool's centre of mass must not move"

@@ -120,6 +120,10 @@ _LINE = (lambda v: isinstance(v, dict) and set(v) == {"start", "end", "count"} a
 _BOX = (lambda v: isinstance(v, dict) and set(v) == {"min", "max"} and _VEC3[0](v["min"]) and _VEC3[0](v["max"])
         and all(a < b for a, b in zip(v["min"], v["max"])), "a table {min = [x, y, z], max = [x, y, z]} with min < max")
 
+#: δ-SPH's δ with the continuity density (Antuono et al. 2010 and DualSPHysics use 0.1): issue 15's numbers,
+#: benchmarks/README.md "Density diffusion"
+DEFAULT_DENSITY_DIFFUSION = 0.1
+
 SCHEMA = {
     "scene": {"name": (_STRING, None), "description": ((lambda v: isinstance(v, str), "a string"), ""),
               "particle_spacing": (_POSITIVE, None), "voxel_size": (_POSITIVE, None), "domain": (_BOX, None)},
@@ -133,7 +137,12 @@ SCHEMA = {
                                 "consistent"),
                 # None: derived, "continuity" for "consistent" and the paper's "summation" for "muller"
                 "density": ((lambda v: v in ("summation", "continuity"), 'one of "summation", "continuity"'),
-                            None)},
+                            None),
+                # δ-SPH's δ; None: derived, DEFAULT_DENSITY_DIFFUSION with "continuity", 0 with "summation"
+                "density_diffusion": (_NONNEG, None),
+                # None: derived, "hydrostatic" with "continuity", "uniform" with "summation" (which recomputes it)
+                "initial_density": ((lambda v: v in ("hydrostatic", "uniform"), 'one of "hydrostatic", "uniform"'),
+                                    None)},
     "time": {"end": (_POSITIVE, 1.0), "output_rate": (_POSITIVE, 30.0), "dt": (_POSITIVE, None), "cfl": (_POSITIVE, 0.8)},
     "output": {"path": (_STRING, None)},
     # observables (simulator/observe.py): rate None = every step, capped
@@ -309,6 +318,16 @@ def scene_from_dict(raw: dict, path, text: str | None = None) -> Scene:
     if physics["density"] == "continuity" and physics["formulation"] == "muller":
         raise SceneError(f"{where}: [physics] density = \"continuity\" needs formulation = \"consistent\" (the "
                          "paper's poly6 density has no matching rate); allowed with \"muller\": \"summation\"")
+    if physics["density_diffusion"] is None:
+        physics["density_diffusion"] = DEFAULT_DENSITY_DIFFUSION if physics["density"] == "continuity" else 0.0
+    elif physics["density_diffusion"] > 0 and physics["density"] != "continuity":
+        raise SceneError(f"{where}: [physics] density_diffusion = {physics['density_diffusion']} needs density = "
+                         "\"continuity\" (it diffuses the integrated density); allowed with \"summation\": 0")
+    if physics["initial_density"] is None:
+        physics["initial_density"] = "hydrostatic" if physics["density"] == "continuity" else "uniform"
+    elif physics["initial_density"] == "hydrostatic" and physics["density"] != "continuity":
+        raise SceneError(f"{where}: [physics] initial_density = \"hydrostatic\" needs density = \"continuity\" (the "
+                         "summation recomputes the density from the positions); allowed with \"summation\": \"uniform\"")
     return Scene(
         path=path, text=text if text is not None else to_toml(raw), name=scene["name"] or path.stem,
         particle_spacing=float(scene["particle_spacing"]),

@@ -36,7 +36,7 @@ class Constants:
     av_alpha_c0: Monaghan's artificial viscosity α times the sound speed [m/s]; av_h: its length scale [m];
     muller: 1 for the paper's formulation, 0 for the consistent one (the pressure gradient's correction is no
     constant: the acceleration kernels read it from the device, gradient_kernels.py);
-    diffusion: δ-SPH's δ (h/2) c0 [m²/s], 0 for none; hydrostatic: ρ0 / k [kg s²/m⁵], the density gradient per
+    diffusion: δ-SPH's δ (h/2) c0 · 2 m / ρ0 [m⁵/s], 0 for none; hydrostatic: ρ0 / k [kg s²/m⁵], the density gradient per
     unit of g · x in still water (both continuity_kernels.py)."""
 
     h: float
@@ -138,8 +138,9 @@ def pressure_term(pi: float, rhoi: float, pj: float, rhoj: float, c: Constants) 
 
 @wp.func
 def pair_force(xi: wp.vec3, vi: wp.vec3, pi: float, rhoi: float, xj: wp.vec3, vj: wp.vec3, rhoj: float,
-               c: Constants, scale: float) -> wp.vec3:
-    """Force density on i from j, without the common factor m: pressure (eq. 5, times the gradient correction
+               c: Constants, scale: float):
+    """Force density on i from j, without the common factor m, and δ-SPH's density rate on i from j
+    (`density_diffusion_pair`, 0 when c.diffusion = 0): pressure (eq. 5, times the gradient correction
     `scale`), viscosity (eq. 6), and Monaghan's artificial viscosity on approaching pairs.
 
     Why the artificial term: Müller's kernels give the pressure force from the spiky gradient but the density
@@ -150,24 +151,25 @@ def pair_force(xi: wp.vec3, vi: wp.vec3, pi: float, rhoi: float, xj: wp.vec3, vj
     r = wp.length(d)
     pj = pressure_of(rhoj, c)
     grad = grad_w_spiky(d, r, c)
+    diffusion = float(0.0)
+    if c.diffusion > 0.0:  # the same pair's d, r and ∇W: δ-SPH costs its few flops, not a second pass
+        diffusion = density_diffusion_pair(d, r, grad, rhoi, rhoj, c)
     f = grad * (pressure_term(pi, rhoi, pj, rhoj, c) * scale)
     f += (vj - vi) * (c.viscosity * lap_w_viscosity(r, c) / rhoj)
     approach = wp.dot(vi - vj, d)
     if approach < 0.0:
         mu = c.av_h * approach / (r * r + 0.01 * c.av_h * c.av_h)
         f += grad * (c.av_alpha_c0 * mu * rhoi / (0.5 * (rhoi + rhoj)))
-    return f
+    return f, diffusion
 
 
 @wp.func
-def density_diffusion_pair(xi: wp.vec3, rhoi: float, xj: wp.vec3, rhoj: float, c: Constants) -> float:
-    """δ-SPH's rate on i from fluid neighbour j [kg/(m³ s)]: δ (h/2) c0 · 2 V (ρ_ij − ρ_H,ij) (x_ij · ∇W) / (r² + η²),
-    V = m / ρ0, ρ_H,ij = (ρ0 / k) g · x_ij (continuity_kernels.py says why each)."""
-    d = xi - xj
-    r = wp.length(d)
+def density_diffusion_pair(d: wp.vec3, r: float, grad: wp.vec3, rhoi: float, rhoj: float, c: Constants) -> float:
+    """δ-SPH's rate on i from fluid neighbour j [kg/(m³ s)], given d = x_i − x_j, r = |d| and grad = ∇W_ij:
+    δ (h/2) c0 · 2 V (ρ_ij − ρ_H,ij) (x_ij · ∇W) / (r² + η²), V = m / ρ0, ρ_H,ij = (ρ0 / k) g · x_ij
+    (continuity_kernels.py says why each; c.diffusion holds δ (h/2) c0 · 2 m / ρ0)."""
     jump = rhoi - rhoj - c.hydrostatic * wp.dot(c.gravity, d)
-    grad = grad_w_spiky(d, r, c)
-    return c.diffusion * 2.0 * (c.mass / c.rest_density) * jump * wp.dot(d, grad) / (r * r + 0.01 * c.av_h * c.av_h)
+    return c.diffusion * jump * wp.dot(d, grad) / (r * r + 0.01 * c.av_h * c.av_h)
 
 
 @wp.func
@@ -316,9 +318,9 @@ def compute_acceleration_linked(x: wp.array(dtype=wp.vec3), v: wp.array(dtype=wp
                     j = head[cell_index(cj, g)]
                     while j >= 0:
                         if j != i:
-                            force += pair_force(xi, vi, pi, rho[i], x[j], v[j], rho[j], c, scale)
-                            if c.diffusion > 0.0:
-                                diffused += density_diffusion_pair(xi, rho[i], x[j], rho[j], c)
+                            f, diffusion_ij = pair_force(xi, vi, pi, rho[i], x[j], v[j], rho[j], c, scale)
+                            force += f
+                            diffused += diffusion_ij
                         j = next_in_cell[j]
     a[i] = c.gravity + force * (c.mass / rho[i]) + wall_acceleration(xi, vi, pi, rho[i], wall_x, wall_rho, wall_start,
                                                                       wall_end, g, c, scale)
@@ -350,9 +352,9 @@ def compute_acceleration_sorted(x: wp.array(dtype=wp.vec3), v: wp.array(dtype=wp
                 last = cell_index(wp.vec3i(cx, cy, wp.min(ci[2] + CELL_REACH, g.dims[2] - 1)), g)
                 for j in range(cell_start[first], cell_end[last]):
                     if j != i:
-                        force += pair_force(xi, vi, pi, rho[i], x[j], v[j], rho[j], c, scale)
-                        if c.diffusion > 0.0:
-                            diffused += density_diffusion_pair(xi, rho[i], x[j], rho[j], c)
+                        f, diffusion_ij = pair_force(xi, vi, pi, rho[i], x[j], v[j], rho[j], c, scale)
+                        force += f
+                        diffused += diffusion_ij
     a[i] = c.gravity + force * (c.mass / rho[i]) + wall_acceleration(xi, vi, pi, rho[i], wall_x, wall_rho, wall_start,
                                                                       wall_end, g, c, scale)
     if c.diffusion > 0.0:

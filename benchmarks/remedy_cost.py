@@ -28,8 +28,8 @@ from simulator.run import prepare  # noqa: E402
 from voxelizer.scene import to_toml  # noqa: E402
 
 #: every remedy off, then each alone (the defaults as the scene format sets them are one of these)
-VARIANTS = "none;density_diffusion=0.1"
-OFF = {"density_diffusion": 0.0}
+VARIANTS = "none;density_diffusion=0.1;shifting=2"
+OFF = {"density_diffusion": 0.0, "shifting": 0.0}
 
 
 def variant_scene(base: Path, variant: str) -> Path:

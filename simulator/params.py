@@ -38,7 +38,7 @@ class SimParams:
     initial_speed: the fastest [[fluid]] block's initial speed [m/s].
     density_diffusion: δ-SPH's δ (0: none; continuity_kernels.py).
     initial_density: "hydrostatic" (resting water starts at its depth's density, particles.hydrostatic_densities)
-    or "uniform" (ρ0).
+    or "uniform" (ρ0). shifting: particle shifting's A (0: none; sph_kernels.kick_drift).
     """
 
     spacing: float
@@ -62,6 +62,7 @@ class SimParams:
     density: str = "summation"
     initial_speed: float = 0.0
     density_diffusion: float = 0.0
+    shifting: float = 0.0
     initial_density: str = "uniform"
 
     def as_dict(self) -> dict:
@@ -150,7 +151,7 @@ def derive(scene, domain_lower: np.ndarray) -> SimParams:
                      fixed_dt=timing["dt"] is not None, frame_dt=frame_dt, end_time=timing["end"],
                      column_height=column, cfl=timing["cfl"], artificial_viscosity=physics["artificial_viscosity"], formulation=formulation,
                      gradient_scale=scale, density=physics["density"], density_diffusion=physics["density_diffusion"],
-                     initial_density=physics["initial_density"],
+                     initial_density=physics["initial_density"], shifting=physics["shifting"],
                      initial_speed=float(max((np.linalg.norm(b.velocity) for b in scene.fluid), default=0.0)))
 
 

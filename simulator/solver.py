@@ -20,6 +20,9 @@ from .params import SimParams, box_corners
 from .wall import WallSamples
 
 COLLISIONS = ("swept", "point", "none")
+#: ∇·r below which particle shifting treats a particle as at a free surface (3 in a full neighbourhood; a flat
+#: surface's top layer reads about half its kernel sum: DualSPHysics uses 2.75 in 3-D, Lind et al. 1.5 in 2-D)
+SURFACE_DIVERGENCE = 2.75
 
 
 @wp.kernel
@@ -61,6 +64,8 @@ def make_constants(p: SimParams, voxel_size: float) -> sk.Constants:
     c.muller = 1 if p.formulation == "muller" else 0
     # diffusion acts on the integrated (continuity) density only: the summation recomputes it every step
     # (δ (h/2) c0 times the pair's 2 V, V = m / ρ0: sph_kernels.density_diffusion_pair)
+    c.shifting = p.shifting
+    c.surface_divergence = SURFACE_DIVERGENCE
     c.diffusion = 0.0
     if p.density == "continuity":
         c.diffusion = p.density_diffusion * c.av_h * p.sound_speed * 2.0 * p.mass / p.rest_density
@@ -118,6 +123,8 @@ class Solver:
             self.rho_buf[0].assign(np.asarray(densities, np.float32))
         self.rho = self.rho_buf[0]
         self.rate = wp.zeros(self.n if self.continuity else 0, dtype=float, device=dev)
+        # particle shifting's direction per particle, from the acceleration pass (none when off)
+        self.shift = wp.zeros(self.n if params.shifting > 0 else 0, dtype=wp.vec3, device=dev)
         # δ-SPH's share of the rate, from the acceleration pass (none when δ = 0)
         self.diffusion = wp.zeros(self.n if self.continuity and params.density_diffusion > 0 else 0, dtype=float,
                                   device=dev)
@@ -180,8 +187,8 @@ class Solver:
         accel = sk.compute_acceleration_linked if self.neighbors.name == "linked" else sk.compute_acceleration_sorted
         wp.launch(accel, dim=n, device=dev, inputs=[self.x[a], self.v[a], self.rho, *lists, g, c,
                                                     *self.wall.with_density(), self.gradient.scale],
-                  outputs=[self.acc, self.diffusion])
-        wp.launch(sk.kick_drift, dim=n, device=dev, inputs=[self.x[a], self.v[a], self.acc, dt],
+                  outputs=[self.acc, self.diffusion, self.shift])
+        wp.launch(sk.kick_drift, dim=n, device=dev, inputs=[self.x[a], self.v[a], self.acc, dt, self.shift, c],
                   outputs=[self.x[b], self.v[b]])
         if self.collision == "swept":
             wp.launch(ck.collide, dim=n, device=dev, inputs=[self.x[a], self.x[b], self.v[b], dt, self.field],

@@ -37,7 +37,9 @@ class Constants:
     muller: 1 for the paper's formulation, 0 for the consistent one (the pressure gradient's correction is no
     constant: the acceleration kernels read it from the device, gradient_kernels.py);
     diffusion: δ-SPH's δ (h/2) c0 · 2 m / ρ0 [m⁵/s], 0 for none; hydrostatic: ρ0 / k [kg s²/m⁵], the density gradient per
-    unit of g · x in still water (both continuity_kernels.py)."""
+    unit of g · x in still water (both continuity_kernels.py);
+    shifting: particle shifting's A (0 for none); surface_divergence: ∇·r (lattice-corrected, 3 in the bulk) below
+    which a particle is at a free surface and is not shifted (`kick_drift`)."""
 
     h: float
     h2: float
@@ -55,6 +57,8 @@ class Constants:
     muller: int
     diffusion: float
     hydrostatic: float
+    shifting: float
+    surface_divergence: float
 
 
 @wp.struct
@@ -139,8 +143,8 @@ def pressure_term(pi: float, rhoi: float, pj: float, rhoj: float, c: Constants) 
 @wp.func
 def pair_force(xi: wp.vec3, vi: wp.vec3, pi: float, rhoi: float, xj: wp.vec3, vj: wp.vec3, rhoj: float,
                c: Constants, scale: float):
-    """Force density on i from j, without the common factor m, and δ-SPH's density rate on i from j
-    (`density_diffusion_pair`, 0 when c.diffusion = 0): pressure (eq. 5, times the gradient correction
+    """Force density on i from j, without the common factor m, δ-SPH's density rate on i from j
+    (`density_diffusion_pair`, 0 when c.diffusion = 0) and ∇W_ij (particle shifting sums it): pressure (eq. 5, times the gradient correction
     `scale`), viscosity (eq. 6), and Monaghan's artificial viscosity on approaching pairs.
 
     Why the artificial term: Müller's kernels give the pressure force from the spiky gradient but the density
@@ -160,7 +164,7 @@ def pair_force(xi: wp.vec3, vi: wp.vec3, pi: float, rhoi: float, xj: wp.vec3, vj
     if approach < 0.0:
         mu = c.av_h * approach / (r * r + 0.01 * c.av_h * c.av_h)
         f += grad * (c.av_alpha_c0 * mu * rhoi / (0.5 * (rhoi + rhoj)))
-    return f, diffusion
+    return f, diffusion, grad
 
 
 @wp.func
@@ -293,15 +297,48 @@ def compute_density_sorted(x: wp.array(dtype=wp.vec3), cell_start: wp.array(dtyp
         wall_density(xi, wall_x, wall_start, wall_end, g, c)
 
 
+@wp.func
+def shift_direction(xi: wp.vec3, crowding: wp.vec3, divergence: float, wall_x: wp.array(dtype=wp.vec3),
+                    wall_start: wp.array(dtype=wp.int32), wall_end: wp.array(dtype=wp.int32), g: CellGrid,
+                    c: Constants, scale: float) -> wp.vec3:
+    """Particle shifting's ∇C_i = Σ_j V_j ∇W_ij over the fluid (`crowding`) and the wall samples (V = m / ρ0 and
+    m_b / ρ0), or 0 at a free surface: where ∇·r = Σ V (x_j − x_i) · ∇W, times the lattice correction, falls
+    below c.surface_divergence (3 in a full neighbourhood), shifting along ∇C would pull the surface's particles
+    outwards into the gap (Lind et al. 2012; DualSPHysics' free-surface threshold). kick_drift moves the particle
+    by −A (h/2) |v| dt ∇C."""
+    ci = cell_of(xi, g)
+    wall_crowding = wp.vec3(0.0)
+    wall_divergence = float(0.0)
+    for dx in range(-CELL_REACH, CELL_REACH + 1):
+        for dy in range(-CELL_REACH, CELL_REACH + 1):
+            cx = ci[0] + dx
+            cy = ci[1] + dy
+            if cx >= 0 and cx < g.dims[0] and cy >= 0 and cy < g.dims[1]:
+                first = cell_index(wp.vec3i(cx, cy, wp.max(ci[2] - CELL_REACH, 0)), g)
+                last = cell_index(wp.vec3i(cx, cy, wp.min(ci[2] + CELL_REACH, g.dims[2] - 1)), g)
+                for b in range(wall_start[first], wall_end[last]):
+                    d = xi - wall_x[b]
+                    grad = grad_w_spiky(d, wp.length(d), c)
+                    wall_crowding += grad
+                    wall_divergence -= wp.dot(d, grad)
+    volume = c.mass / c.rest_density
+    wall_volume = c.boundary_mass / c.rest_density
+    total_divergence = (divergence * volume + wall_divergence * wall_volume) * scale
+    if total_divergence < c.surface_divergence:
+        return wp.vec3(0.0)
+    return crowding * volume + wall_crowding * wall_volume
+
+
 @wp.kernel
 def compute_acceleration_linked(x: wp.array(dtype=wp.vec3), v: wp.array(dtype=wp.vec3), rho: wp.array(dtype=float),
                                 head: wp.array(dtype=wp.int32), next_in_cell: wp.array(dtype=wp.int32), g: CellGrid,
                                 c: Constants, wall_x: wp.array(dtype=wp.vec3), wall_rho: wp.array(dtype=float),
                                 wall_start: wp.array(dtype=wp.int32), wall_end: wp.array(dtype=wp.int32),
                                 pressure_scale: wp.array(dtype=float), a: wp.array(dtype=wp.vec3),
-                                diffusion: wp.array(dtype=float)):
+                                diffusion: wp.array(dtype=float), shift: wp.array(dtype=wp.vec3)):
     """Eq. 2 with the sign note: a = g + (F_pressure + F_viscosity) / ρ; and δ-SPH's density rate into
-    `diffusion` when c.diffusion > 0 (the same neighbours, positions and densities)."""
+    `diffusion` when c.diffusion > 0 (the same neighbours, positions and densities), and particle shifting's
+    direction into `shift` when c.shifting > 0 (`shift_direction`)."""
     i = wp.tid()
     xi = x[i]
     vi = v[i]
@@ -310,6 +347,8 @@ def compute_acceleration_linked(x: wp.array(dtype=wp.vec3), v: wp.array(dtype=wp
     ci = cell_of(xi, g)
     force = wp.vec3(0.0)
     diffused = float(0.0)
+    crowding = wp.vec3(0.0)  # Σ ∇W_ij: particle shifting's concentration gradient, over V = m / ρ0
+    divergence = float(0.0)  # Σ (x_j − x_i) · ∇W_ij: ∇·r over V, 3 / scale in a full neighbourhood
     for dx in range(-CELL_REACH, CELL_REACH + 1):
         for dy in range(-CELL_REACH, CELL_REACH + 1):
             for dz in range(-CELL_REACH, CELL_REACH + 1):
@@ -318,14 +357,19 @@ def compute_acceleration_linked(x: wp.array(dtype=wp.vec3), v: wp.array(dtype=wp
                     j = head[cell_index(cj, g)]
                     while j >= 0:
                         if j != i:
-                            f, diffusion_ij = pair_force(xi, vi, pi, rho[i], x[j], v[j], rho[j], c, scale)
+                            f, diffusion_ij, grad = pair_force(xi, vi, pi, rho[i], x[j], v[j], rho[j], c, scale)
                             force += f
                             diffused += diffusion_ij
+                            if c.shifting > 0.0:
+                                crowding += grad
+                                divergence -= wp.dot(xi - x[j], grad)
                         j = next_in_cell[j]
     a[i] = c.gravity + force * (c.mass / rho[i]) + wall_acceleration(xi, vi, pi, rho[i], wall_x, wall_rho, wall_start,
                                                                       wall_end, g, c, scale)
     if c.diffusion > 0.0:
         diffusion[i] = diffused
+    if c.shifting > 0.0:
+        shift[i] = shift_direction(xi, crowding, divergence, wall_x, wall_start, wall_end, g, c, scale)
 
 
 @wp.kernel
@@ -334,7 +378,7 @@ def compute_acceleration_sorted(x: wp.array(dtype=wp.vec3), v: wp.array(dtype=wp
                                 c: Constants, wall_x: wp.array(dtype=wp.vec3), wall_rho: wp.array(dtype=float),
                                 wall_start: wp.array(dtype=wp.int32), wall_end: wp.array(dtype=wp.int32),
                                 pressure_scale: wp.array(dtype=float), a: wp.array(dtype=wp.vec3),
-                                diffusion: wp.array(dtype=float)):
+                                diffusion: wp.array(dtype=float), shift: wp.array(dtype=wp.vec3)):
     i = wp.tid()
     xi = x[i]
     vi = v[i]
@@ -343,6 +387,8 @@ def compute_acceleration_sorted(x: wp.array(dtype=wp.vec3), v: wp.array(dtype=wp
     ci = cell_of(xi, g)
     force = wp.vec3(0.0)
     diffused = float(0.0)
+    crowding = wp.vec3(0.0)  # Σ ∇W_ij: particle shifting's concentration gradient, over V = m / ρ0
+    divergence = float(0.0)  # Σ (x_j − x_i) · ∇W_ij: ∇·r over V, 3 / scale in a full neighbourhood
     for dx in range(-CELL_REACH, CELL_REACH + 1):
         for dy in range(-CELL_REACH, CELL_REACH + 1):
             cx = ci[0] + dx
@@ -352,20 +398,31 @@ def compute_acceleration_sorted(x: wp.array(dtype=wp.vec3), v: wp.array(dtype=wp
                 last = cell_index(wp.vec3i(cx, cy, wp.min(ci[2] + CELL_REACH, g.dims[2] - 1)), g)
                 for j in range(cell_start[first], cell_end[last]):
                     if j != i:
-                        f, diffusion_ij = pair_force(xi, vi, pi, rho[i], x[j], v[j], rho[j], c, scale)
+                        f, diffusion_ij, grad = pair_force(xi, vi, pi, rho[i], x[j], v[j], rho[j], c, scale)
                         force += f
                         diffused += diffusion_ij
+                        if c.shifting > 0.0:
+                            crowding += grad
+                            divergence -= wp.dot(xi - x[j], grad)
     a[i] = c.gravity + force * (c.mass / rho[i]) + wall_acceleration(xi, vi, pi, rho[i], wall_x, wall_rho, wall_start,
                                                                       wall_end, g, c, scale)
     if c.diffusion > 0.0:
         diffusion[i] = diffused
+    if c.shifting > 0.0:
+        shift[i] = shift_direction(xi, crowding, divergence, wall_x, wall_start, wall_end, g, c, scale)
 
 
 @wp.kernel
 def kick_drift(x: wp.array(dtype=wp.vec3), v: wp.array(dtype=wp.vec3), a: wp.array(dtype=wp.vec3), dt: float,
-               x_new: wp.array(dtype=wp.vec3), v_new: wp.array(dtype=wp.vec3)):
-    """Symplectic Euler: v' = v + a dt, x' = x + v' dt (collision corrects both next)."""
+               shift: wp.array(dtype=wp.vec3), c: Constants, x_new: wp.array(dtype=wp.vec3),
+               v_new: wp.array(dtype=wp.vec3)):
+    """Symplectic Euler: v' = v + a dt, x' = x + v' dt (collision corrects both next); with particle shifting
+    (`shift` has an entry per particle) x' also moves by −A (h/2) |v'| dt ∇C (Lind et al. 2012, DualSPHysics'
+    form): particles drift from crowded to sparse places, so the lattice neither clumps nor opens gaps."""
     i = wp.tid()
     vi = v[i] + a[i] * dt
     v_new[i] = vi
-    x_new[i] = x[i] + vi * dt
+    if shift.shape[0] > 0:
+        x_new[i] = x[i] + vi * dt - shift[i] * (c.shifting * c.av_h * wp.length(vi) * dt)
+    else:
+        x_new[i] = x[i] + vi * dt

@@ -142,7 +142,9 @@ SCHEMA = {
                 "density_diffusion": (_NONNEG, None),
                 # None: derived, "hydrostatic" with "continuity", "uniform" with "summation" (which recomputes it)
                 "initial_density": ((lambda v: v in ("hydrostatic", "uniform"), 'one of "hydrostatic", "uniform"'),
-                                    None)},
+                                    None),
+                # particle shifting's A (DualSPHysics' default 2); 0: none
+                "shifting": (_NONNEG, 0.0)},
     "time": {"end": (_POSITIVE, 1.0), "output_rate": (_POSITIVE, 30.0), "dt": (_POSITIVE, None), "cfl": (_POSITIVE, 0.8)},
     "output": {"path": (_STRING, None)},
     # observables (simulator/observe.py): rate None = every step, capped

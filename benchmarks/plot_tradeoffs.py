@@ -1,6 +1,7 @@
 """Charts of speed against accuracy from the benchmark JSON files, each with its Pareto front and the default marked.
 
     python benchmarks/plot_tradeoffs.py     # reads benchmarks/results/*.json, writes benchmarks/charts/*.png
+    (remedies.png from results/remedies-<device>.json: tradeoffs.py --what remedies --out that file)
 """
 
 from __future__ import annotations
@@ -81,6 +82,35 @@ def neighbor_chart(report, out):
     plt.close(fig)
 
 
+def remedies_chart(report, out):
+    """Issue 15's remedies as points: the dam break's front error, density noise, energy gain and spray count, each
+    against wall seconds per simulated second; the defaults starred."""
+    rows = [r for r in report["remedies"] if not r["diverged"]]
+    cost = [1.0 / r["simulated_per_wall_s"] for r in rows]
+    panels = [("front_rms", 100, "surge front RMS error vs Martin & Moyce [%]"),
+              ("density_noise", 100, "density noise, last frame [% of ρ0]"),
+              ("energy_gain", 100, "largest energy gain [% of the start]"),
+              ("risen", 1, "particles risen over a spacing above the start")]
+    fig, axes = plt.subplots(1, len(panels), figsize=(5 * len(panels), 4), squeeze=False)
+    for ax, (metric, scale, ylabel) in zip(axes[0], panels):
+        values = [scale * r[metric] for r in rows]
+        ax.plot(cost, values, "o", color="tab:blue")
+        for r, x, y in zip(rows, cost, values):
+            ax.annotate(r["remedies"], (x, y), textcoords="offset points", xytext=(4, 4), fontsize=7)
+        for x, y, r in zip(cost, values, rows):
+            if r["remedies"] == "defaults":
+                ax.plot(x, y, "*", ms=15, color="tab:red", label="the defaults")
+        ax.set_ylim(bottom=0)
+        ax.set_xlabel(f"wall seconds per simulated second ({report['card']})")
+        ax.set_ylabel(ylabel)
+        ax.legend(fontsize=8)
+    fig.suptitle(f"dam_break, spacing {report['spacing']:g} m, {report['end']:g} s: issue 15's remedies against "
+                 "speed and accuracy", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(out, dpi=120)
+    plt.close(fig)
+
+
 def voxel_chart(gpu, cpu, out, default_resolution=128):
     """Chart 1: voxelize time (GPU) against accuracy (CPU run: libigl reference), both methods and trimesh, dragon
     and armadillo. Left: wrong voxels as a share of the true inside, with the Pareto front over the gap-free
@@ -152,6 +182,10 @@ def main():
         if "neighbors" in report:
             neighbor_chart(report, CHARTS / "neighbors.png")
             made.append(f"neighbors.png ({tradeoffs.name})")
+    for remedies in (RESULTS / "remedies-cpu.json", RESULTS / "remedies-cuda.json"):  # the GPU's last, where there is one
+        if remedies.exists():
+            remedies_chart(json.loads(remedies.read_text()), CHARTS / "remedies.png")
+            made.append(f"remedies.png ({remedies.name})")
     simulate = RESULTS / "simulate-cuda.json"
     if "neighbors.png" not in " ".join(made) and simulate.exists():
         # two sizes from the simulate benchmark until tradeoffs.py has swept four

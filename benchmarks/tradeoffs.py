@@ -8,6 +8,9 @@
   against simulated seconds per wall second.
 - sound: the same with the sound speed at 5, 10 (the derived default), 20 and 40 × √(2 g H).
 - neighbors: dragon_box at ¼, 1, 4 and 16 × 65,536 particles, sorted vs linked: time per step.
+- remedies: dam_break with issue 15's remedies off, each alone, the defaults, and the defaults with shifting: front
+  error, density noise (the last frame), energy gain and the spray count (particles risen over a spacing above the
+  highest start), against speed.
 - dragons: dragons_dam_break (16,000 particles against two dragons) at the same CFL factors: whether it runs, its
   density error, particles in solids, steps/s: a step that the plain dam break takes may still fail at the dragons.
 """
@@ -49,7 +52,8 @@ def dam_break_sweep(directory: Path, device: str, end: float, spacing: float, ke
         except SimulationError as exc:  # a diverged run is a result here
             row = {key: value, "diverged": True, "error": str(exc)}
         rows.append(row)
-        shown = (key, "dt", "steps_per_s", "max_density_error", "max_density_error_compared", "front_rms", "diverged")
+        shown = (key, "dt", "steps_per_s", "max_density_error", "max_density_error_compared", "front_rms",
+                 "density_noise", "energy_gain", "risen", "diverged")
         print({k: v for k, v in row.items() if k in shown}, flush=True)
     return rows
 
@@ -66,6 +70,19 @@ def sound_sweep(directory, device, end, spacing):
     expected = math.sqrt(2 * 9.81 * 0.4)
     return dam_break_sweep(directory, device, end, spacing, "sound_factor", SOUND_FACTORS,
                            lambda f: {"[physics]": f"[physics]\nsound_speed = {f * expected!r}"})
+
+
+#: issue 15's remedies as [physics] lines: every one off, each alone, the defaults, the defaults and shifting
+REMEDIES = {"none": 'density_diffusion = 0.0\ninitial_density = "uniform"',
+            "diffusion": 'initial_density = "uniform"',
+            "hydrostatic": "density_diffusion = 0.0",
+            "defaults": "",
+            "defaults+shifting": "shifting = 2.0"}
+
+
+def remedies_sweep(directory, device, end, spacing):
+    return dam_break_sweep(directory, device, end, spacing, "remedies", tuple(REMEDIES),
+                           lambda name: {"[physics]": f"[physics]\n{REMEDIES[name]}"})
 
 
 def dragons_sweep(directory: Path, device: str, end: float, factors=CFL_FACTORS) -> list:
@@ -123,6 +140,7 @@ def main():
     sweeps = {"cfl": lambda tmp: cfl_sweep(tmp, device, args.end, args.spacing, factors),
               "dragons": lambda tmp: dragons_sweep(tmp, device, args.dragons_end, factors),
               "sound": lambda tmp: sound_sweep(tmp, device, args.end, args.spacing),
+              "remedies": lambda tmp: remedies_sweep(tmp, device, args.end, args.spacing),
               "neighbors": lambda tmp: neighbor_sweep(tmp, device, args.steps)}
     with tempfile.TemporaryDirectory() as tmp:
         for name in (n for n in args.what.split(",") if n in sweeps):

@@ -82,7 +82,10 @@ def dam_break(directory: Path, spacing: float, device: str, end: float = 0.35, *
             "steps_per_s": summary["steps_per_s"], "dt": summary["dt"], "sound_speed": summary["sound_speed"],
             "density": params["density"], "max_density_error": summary["max_density_error"],
             "max_density_error_compared": float(max(compression[compared].max(), 0.0)), "front_error": errors,
-            "front_rms": max(e["rms_relative_error"] for e in errors.values()), "front_rms_quantile_99": rms_99}
+            "front_rms": max(e["rms_relative_error"] for e in errors.values()), "front_rms_quantile_99": rms_99,
+            "energy_gain": summary["energy_gain"], "max_expansion": summary["max_expansion"],
+            "density_noise": analysis.density_noise(x[-1], rho[-1], params["h"], params["rest_density"]),
+            "risen": analysis.risen(x, spacing)}
 
 
 def tank(directory: Path, spacing: float, end: float, device: str, **extra) -> dict:

@@ -69,3 +69,20 @@ def hydrostatic_profile(positions: np.ndarray, densities: np.ndarray, params: di
             "worst_interior": max((abs(r["interior"] - 1) for r in rows if "interior" in r), default=float("nan")),
             "worst_near_wall": max((abs(r["near_wall"] - 1) for r in rows if "near_wall" in r), default=float("nan"))}
 
+
+
+def density_noise(positions: np.ndarray, densities: np.ndarray, h: float, rest_density: float,
+                  min_neighbours: int = 20) -> float:
+    """RMS over interior particles (`min_neighbours` or more within h) of (ρ_i − their neighbours' mean ρ) / ρ0: the
+    part of one frame's density that no smooth field explains (issue 15's density noise)."""
+    from scipy.spatial import cKDTree
+
+    near = cKDTree(positions).query_ball_point(positions, h)
+    jumps = [(densities[i] - densities[j].mean()) / rest_density for i, j in enumerate(near) if len(j) >= min_neighbours]
+    return float(np.sqrt(np.mean(np.square(jumps)))) if jumps else 0.0
+
+
+def risen(positions: np.ndarray, spacing: float, up: int = 1) -> int:
+    """Particles that rise more than a spacing above the highest start at some frame (issue 15's spray count)."""
+    top = positions[0][:, up].max()
+    return int((positions[:, :, up] > top + spacing).any(axis=0).sum())

@@ -7,8 +7,7 @@ import h5py
 import numpy as np
 import pytest
 from conftest import SCENES
-from scipy.spatial import cKDTree
-
+from simulator.analysis import density_noise
 from simulator.params import DIFFUSION_FACTOR, derive
 from simulator.run import run_scene
 from voxelizer.errors import SceneError
@@ -25,14 +24,6 @@ def dam_break(tmp_path, delta: float, end=0.47):
         x = f["particles/fluid/position/value"][-1]
         rho = f["particles/fluid/density/value"][-1]
     return summary, x, rho
-
-
-def density_noise(x, rho, h: float, rest_density: float) -> float:
-    """RMS over interior particles (20 or more neighbours within h) of (ρ_i − their neighbours' mean ρ) / ρ0: the
-    part of the density that no smooth field explains."""
-    near = cKDTree(x).query_ball_point(x, h)
-    jumps = [(rho[i] - rho[j].mean()) / rest_density for i, j in enumerate(near) if len(j) >= 20]
-    return float(np.sqrt(np.mean(np.square(jumps))))
 
 
 def test_diffusion_removes_the_integrated_densitys_noise_after_a_dam_break(tmp_path):

@@ -1,0 +1,76 @@
+"""Issue 15's targets in scenes written as a user writes them (benchmarks/scenes/, never tuned on), at their own
+coarse spacings on the CPU: pours within 1.5× the free-fall speed with no particle rising over a spacing above its
+release, still water in a mesh tank below 0.05 √(gH) after 0.1 s, and an energy budget that never gains. The two
+pours that do not meet their targets yet are strict xfails with today's numbers: when a remedy fixes them, they
+fail here until they are made plain tests."""
+
+import json
+import math
+
+import h5py
+import numpy as np
+import pytest
+from conftest import ROOT_DIR
+
+from simulator.analysis import risen
+from simulator.run import run_scene
+
+SCENES = ROOT_DIR / "benchmarks/scenes"
+
+
+@pytest.fixture(scope="module")
+def scored(tmp_path_factory):
+    """scored(name): the scene's scores, each scene run once for the module."""
+    cache, folder = {}, tmp_path_factory.mktemp("user_scenes")
+
+    def score(name: str) -> dict:
+        if name not in cache:
+            summary = run_scene(SCENES / f"{name}.toml", output=folder / f"{name}.h5", device="cpu",
+                                cache_directory=folder / "cache")
+            with h5py.File(folder / f"{name}.h5", "r") as f:
+                x = f["particles/fluid/position/value"][:]
+                v = f["particles/fluid/velocity/value"][:]
+                t = f["particles/fluid/position/time"][:]
+                spacing = json.loads(f["parameters"].attrs["parameters"])["spacing"]
+            top, low = x[0][:, 1].max(), x[:, :, 1].min()
+            speed = np.linalg.norm(v, axis=2).max(axis=1)
+            column = top - x[0][:, 1].min() + spacing
+            cache[name] = {"over_free_fall": float(speed.max() / math.sqrt(2 * 9.81 * (top - low))),
+                           "risen": risen(x, spacing), "energy_gain": summary["energy_gain"],
+                           "after": float(speed[t >= 0.1].max()), "still_bound": 0.05 * math.sqrt(9.81 * column)}
+        return cache[name]
+
+    return score
+
+
+def test_a_pour_onto_the_dragon_stays_within_free_fall(scored):
+    s = scored("dragon_pour")  # measured 1.15×, 0 risen (before the remedies 1.22×, 1)
+    assert s["over_free_fall"] < 1.5, f"max speed {s['over_free_fall']:.2f}× the free-fall speed"
+    assert s["risen"] == 0, f"{s['risen']} particles rose over a spacing above their release"
+    assert s["energy_gain"] < 0.01, f"energy gained {100 * s['energy_gain']:.2f}%"
+
+
+def test_still_water_in_the_rocker_arm_starts_still(scored):
+    s = scored("rocker_tank")  # measured 0.030 m/s against 0.054
+    assert s["after"] < s["still_bound"], f"max speed after 0.1 s {s['after']:.3f} m/s, bound {s['still_bound']:.3f}"
+    assert s["energy_gain"] < 0.01, f"energy gained {100 * s['energy_gain']:.2f}%"
+
+
+@pytest.mark.parametrize("name", ["glass_pour", "funnel_bunny_pour"])
+def test_the_pours_that_still_spray_never_gain_energy(scored, name):
+    s = scored(name)  # the spray is energy concentrated into few particles at impacts, not energy made
+    assert s["energy_gain"] < 0.01, f"{name}: energy gained {100 * s['energy_gain']:.2f}%"
+
+
+@pytest.mark.xfail(strict=True, reason="issue 15 open: measured 1.83× free fall, 32 risen (thin-walled glass)")
+def test_a_pour_into_a_thin_walled_glass_stays_within_free_fall(scored):
+    s = scored("glass_pour")
+    assert s["over_free_fall"] < 1.5 and s["risen"] == 0, (f"max speed {s['over_free_fall']:.2f}× free fall, "
+                                                            f"{s['risen']} risen")
+
+
+@pytest.mark.xfail(strict=True, reason="issue 15 open: measured 1.54× free fall, 10 risen (funnel onto the bunny)")
+def test_a_pour_through_a_funnel_onto_the_bunny_stays_within_free_fall(scored):
+    s = scored("funnel_bunny_pour")
+    assert s["over_free_fall"] < 1.5 and s["risen"] == 0, (f"max speed {s['over_free_fall']:.2f}× free fall, "
+                                                            f"{s['risen']} risen")

@@ -13,17 +13,18 @@ The rate is taken with the velocities after the kick (v^{n+1}, at the positions 
 density then advances like the positions do (symplectic Euler); with the velocities before it the acoustic
 oscillation between pressure and density grows every step (forward Euler) and the tank blows up within 0.1 s.
 
-Density diffusion (δ-SPH; physics.density_diffusion = δ; its pair term `sph_kernels.density_diffusion_pair`,
-summed in the acceleration pass, which reads the same positions and densities of the step's start: a second read
-of ρ_j here cost 23% of a step at 1M particles on an H100): the rate gains δ (h/2) c0 ∇²(ρ − ρ_H), with Brookshaw's
-Laplacian 2 Σ_j V (ρ_ij − ρ_H,ij) (x_ij · ∇W_ij) / (r² + η²) over fluid neighbours only (Molteni & Colagrossi
-2009; the hydrostatic part ρ_H,ij = (ρ0 / k) g · x_ij is Fourtakas et al. 2019's, DualSPHysics' "DDT" form, so
-that still water's density gradient is not diffused away). V = m / ρ0, not DualSPHysics' m / ρ_j: the pair terms
-are then antisymmetric (the diffusion moves density, Σ ρ stays), and a neighbour whose density has fallen (spray,
-ρ down to 0.4 ρ0) does not raise the diffusion number: with m / ρ_j the explicit diffusion went unstable there
-(benchmarks/scenes/dragon_pour.toml diverged at t = 0.26 s, compressed 810%, at δ = 0.1). Why: the integrated density carries every impact's
-noise and drifts where a particle leaves the bulk (a droplet keeps the low density it left with, and the pressure
-clamp gives nothing to pull it back): a diffused density relaxes back to its neighbours'.
+Density diffusion (δ-SPH; physics.density_diffusion = δ): the rate gains δ (h/2) c0 ∇²(ρ − ρ_H), with
+Brookshaw's Laplacian 2 Σ_j V (ρ_ij − ρ_H,ij) (x_ij · ∇W_ij) / (r² + η²) over fluid neighbours only (Molteni &
+Colagrossi 2009; the hydrostatic part ρ_H,ij = (ρ0 / k) g · x_ij is Fourtakas et al. 2019's, DualSPHysics' "DDT"
+form, so that still water's density gradient is not diffused away). Why: the integrated density carries every
+impact's noise and drifts where a particle leaves the bulk (a droplet keeps the low density it left with, and the
+pressure clamp gives nothing to pull it back): a diffused density relaxes back to its neighbours'.
+V = m / ρ0, not DualSPHysics' m / ρ_j: the pair terms are then antisymmetric (the diffusion moves density, Σ ρ
+stays), and a neighbour whose density has fallen (spray, down to 0.4 ρ0) does not raise the diffusion number:
+with m / ρ_j the explicit diffusion went unstable there (benchmarks/scenes/dragon_pour.toml diverged at t = 0.26 s,
+compressed 810%, at δ = 0.1). The pair term is `sph_kernels.density_diffusion_pair`, taken inside `pair_force`
+from the same positions, densities, r and ∇W of the step's start, and added by `integrate_density`; it costs ~20%
+of a step at 1M particles on an H100 either way (a second pass here that read ρ_j again: 23%).
 """
 
 import warp as wp

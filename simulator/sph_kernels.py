@@ -36,8 +36,8 @@ class Constants:
     av_alpha_c0: Monaghan's artificial viscosity α times the sound speed [m/s]; av_h: its length scale [m];
     muller: 1 for the paper's formulation, 0 for the consistent one (the pressure gradient's correction is no
     constant: the acceleration kernels read it from the device, gradient_kernels.py);
-    diffusion: δ-SPH's δ (h/2) c0 · 2 m / ρ0 [m⁵/s], 0 for none; hydrostatic: ρ0 / k [kg s²/m⁵], the density gradient per
-    unit of g · x in still water (both continuity_kernels.py);
+    diffusion: δ-SPH's δ (h/2) c0 · 2 m / ρ0 [m⁵/s], 0 for none; hydrostatic: ρ0 / k [kg s²/m⁵], the density
+    gradient per unit of g · x in still water (both continuity_kernels.py);
     shifting: particle shifting's A (0 for none); surface_divergence: ∇·r (lattice-corrected, 3 in the bulk) below
     which a particle is at a free surface and is not shifted (`kick_drift`)."""
 
@@ -144,8 +144,9 @@ def pressure_term(pi: float, rhoi: float, pj: float, rhoj: float, c: Constants) 
 def pair_force(xi: wp.vec3, vi: wp.vec3, pi: float, rhoi: float, xj: wp.vec3, vj: wp.vec3, rhoj: float,
                c: Constants, scale: float):
     """Force density on i from j, without the common factor m, δ-SPH's density rate on i from j
-    (`density_diffusion_pair`, 0 when c.diffusion = 0) and ∇W_ij (particle shifting sums it): pressure (eq. 5, times the gradient correction
-    `scale`), viscosity (eq. 6), and Monaghan's artificial viscosity on approaching pairs.
+    (`density_diffusion_pair`, 0 when c.diffusion = 0) and ∇W_ij (particle shifting sums it): pressure (eq. 5,
+    times the gradient correction `scale`), viscosity (eq. 6), and Monaghan's artificial viscosity on approaching
+    pairs.
 
     Why the artificial term: Müller's kernels give the pressure force from the spiky gradient but the density
     from poly6, so the scheme does not conserve energy; with water's viscosity alone a tank at rest heats up

@@ -119,3 +119,14 @@ def test_bad_input_is_one_clear_line_and_writes_nothing(hollow, tmp_path, case, 
     assert message in result.output and "Traceback" not in result.output
     assert len([line for line in result.output.splitlines() if line.startswith("error:")]) == 1
     assert not list(tmp_path.glob("*.png")) and not list(tmp_path.glob("*.jpg")) and not list(tmp_path.glob(".*"))
+
+
+def test_a_solid_that_touches_no_border_is_not_an_enclosed_region():
+    """Issue 16: with no solid voxel on the grid's border, the solid itself (label 0) was counted as a cavity."""
+    solid = np.zeros((20, 20, 20), bool)
+    solid[5:15, 5:15, 5:15] = True  # a block in the middle: no cavity
+    assert enclosed_free_regions(None, solid)[1] == [], "a solid block encloses nothing"
+    solid[8:12, 8:12, 8:12] = False  # hollow it: one sealed void of 4³ voxels
+    labels, sizes = enclosed_free_regions(None, solid)
+    assert sizes == [64], f"the void's size: {sizes}"
+    assert (labels > 0).sum() == 64 and not (labels[solid] > 0).any(), "the labels mark the void, not the solid"

@@ -39,7 +39,8 @@ def enclosed_free_regions(grid: VoxelGrid, solid: np.ndarray | None = None) -> t
     border = np.zeros(free.shape, bool)
     border[[0, -1], :, :] = border[:, [0, -1], :] = border[:, :, [0, -1]] = True
     sizes = np.bincount(labels.ravel(), minlength=count + 1)
-    sizes[np.unique(labels[border])] = 0  # reaches the border (label 0, solid, is dropped here too)
+    sizes[np.unique(labels[border])] = 0  # reaches the border
+    sizes[0] = 0  # label 0 is the solid, whether or not it touches the border
     order = [int(n) for n in np.argsort(-sizes, kind="stable") if sizes[n] > 0]
     relabel = np.zeros(count + 1, np.int32)
     relabel[order] = np.arange(1, len(order) + 1, dtype=np.int32)

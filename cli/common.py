@@ -10,7 +10,7 @@ import warnings
 import click
 
 from voxelizer import quiet_warp  # noqa: F401  (re-exported for the command groups)
-from voxelizer.errors import EXIT_CODES, VoxsphError
+from voxelizer.errors import EXIT_CODES, OptionError, VoxsphError
 
 
 def exit_codes_epilog() -> str:
@@ -64,3 +64,18 @@ class StageBar:
 
 def print_json(data) -> None:
     click.echo(json.dumps(data, indent=2, sort_keys=True))
+
+
+def check_device(device: str | None) -> None:
+    """Refuse a --device this machine does not have before anything runs (exit 2, one line naming what is here),
+    instead of Warp's traceback from deep inside the first kernel launch. None: Warp's default, always fine."""
+    if device is None:
+        return
+    import warp as wp
+
+    wp.init()
+    present = [d.alias for d in wp.get_devices()]
+    if device in present or (device == "cuda" and any(d.startswith("cuda:") for d in present)):
+        return
+    raise OptionError(f"--device {device}: not on this machine; present: {', '.join(present)} "
+                      "(cpu, cuda or cuda:N)")

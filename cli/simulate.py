@@ -8,7 +8,7 @@ from pathlib import Path
 
 import click
 
-from .common import exit_codes_epilog, print_json, quiet_warp, user_errors
+from .common import check_device, exit_codes_epilog, print_json, quiet_warp, user_errors
 
 NEIGHBOR_CHOICES = ("sorted", "linked")
 COLLISION_CHOICES = ("swept", "point", "none")
@@ -52,6 +52,7 @@ def scene_command(scene_path, output, end_time, device, neighbors, collision, ca
         bar.update(1)
 
     with user_errors():
+        check_device(device)
         try:
             summary = run_scene(scene_path, output=output, end_time=end_time, device=device, neighbors=neighbors,
                                 collision=collision, cache_directory=cache_dir, on_stage=bar.set_description_str,
@@ -265,6 +266,7 @@ def probes_command(run_path, probes_path, csv_path, plot_path, size, device, cac
     from voxelizer import fileformat, picture
 
     with user_errors():
+        check_device(device)
         pixels = picture.parse_size(size)
         for path, suffix in ((csv_path, ".csv"), (plot_path, ".png")):
             if path is not None and path.suffix.lower() != suffix:

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import click
 
-from .common import StageBar, exit_codes_epilog, print_json, quiet_warp, user_errors
+from .common import StageBar, check_device, exit_codes_epilog, print_json, quiet_warp, user_errors
 
 METHOD_CHOICES = ("conservative", "paper")
 
@@ -46,6 +46,7 @@ def mesh_command(input_path, output, resolution, voxel_size, method, device, cac
     from voxelizer.scene import load_scene
 
     with user_errors():
+        check_device(device)
         if input_path.suffix.lower() == ".toml":
             request = pipeline.request_for_scene(load_scene(input_path), resolution=resolution,
                                                  voxel_size=voxel_size, method=method)

@@ -158,3 +158,21 @@ def test_paper_method_says_its_shell_has_gaps(tmp_path):
     assert json.loads(result.stdout)["shell_gap_voxels"] > 0
     ours = run("mesh", MESHES / "dragon_22k.ply", "--resolution", "40", "--cache-dir", tmp_path, "--device", "cpu")
     assert ours.exit_code == 0 and "gaps" not in ours.stderr
+
+
+@pytest.mark.parametrize("device", ["cuda:7", "gpu"])
+def test_a_device_this_machine_lacks_is_one_line_and_exit_2(tmp_path, device):
+    """Issue 16: `--device cuda:1` on a machine without it ended in a 40-line traceback, exit 1. Checked before
+    anything runs, in both command groups; nothing is written."""
+    from cli.simulate import main as simulate_main
+
+    out = tmp_path / "t.vox"
+    result = CliRunner().invoke(main, ["mesh", str(MESHES / "teapot.obj"), "--device", device, "-o", str(out)])
+    assert result.exit_code == 2, result.output
+    assert f"--device {device}: not on this machine; present: cpu" in result.output and "Traceback" not in result.output
+    assert not out.exists()
+    run = tmp_path / "run.h5"
+    result = CliRunner().invoke(simulate_main, ["scene", str(SCENES / "tank_at_rest.toml"), "--device", device,
+                                                "-o", str(run)])
+    assert result.exit_code == 2 and f"--device {device}: not on this machine" in result.output, result.output
+    assert not run.exists()

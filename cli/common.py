@@ -79,3 +79,20 @@ def check_device(device: str | None) -> None:
         return
     raise OptionError(f"--device {device}: not on this machine; present: {', '.join(present)} "
                       "(cpu, cuda or cuda:N)")
+
+
+def parse_settings(settings) -> dict:
+    """--set KEY=VALUE items as scene overrides {dotted key: value}: VALUE is read as a TOML value (0.002, 200,
+    [0.2, 0.4, 0.1], true, "uniform"), and a bare word that is no TOML value as a string (uniform)."""
+    import tomllib
+
+    out = {}
+    for item in settings:
+        key, sep, text = item.partition("=")
+        if not sep or not key.strip():
+            raise OptionError(f"--set {item!r}: expected KEY=VALUE, e.g. physics.viscosity=0.002")
+        try:
+            out[key.strip()] = tomllib.loads(f"v = {text.strip()}")["v"]
+        except tomllib.TOMLDecodeError:
+            out[key.strip()] = text.strip()
+    return out

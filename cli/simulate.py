@@ -8,7 +8,7 @@ from pathlib import Path
 
 import click
 
-from .common import check_device, exit_codes_epilog, print_json, quiet_warp, user_errors
+from .common import check_device, exit_codes_epilog, parse_settings, print_json, quiet_warp, user_errors
 
 NEIGHBOR_CHOICES = ("sorted", "linked")
 COLLISION_CHOICES = ("swept", "point", "none")
@@ -33,14 +33,19 @@ def main():
               help="swept: the paper's marched collision; point: current position only (fails on thin walls); none.")
 @click.option("--cache-dir", type=click.Path(path_type=Path, file_okay=False), envvar="VOXSPH_CACHE",
               help="Voxel file cache [env VOXSPH_CACHE].")
+@click.option("--set", "settings", multiple=True, metavar="KEY=VALUE",
+              help="Override a scene key, as a sweep does (physics.viscosity=0.002, time.output_rate=200, "
+                   "fluid.1.max=[0.2,0.4,0.1]); repeatable; checked like the file; recorded in the run.")
+@click.option("--overwrite", is_flag=True, help="Replace an existing output file (refused without it).")
 @click.option("--json", "as_json", is_flag=True, help="Print a machine-readable summary on stdout.")
-def scene_command(scene_path, output, end_time, device, neighbors, collision, cache_dir, as_json):
+def scene_command(scene_path, output, end_time, device, neighbors, collision, cache_dir, settings, overwrite, as_json):
     """Simulate SCENE (.toml): voxelize its static objects (or take them from the cache), fill its fluid blocks,
     run, and append one frame at a time to the trajectory file."""
     quiet_warp()
     from tqdm import tqdm
 
     from simulator.run import run_scene
+    from voxelizer.scene import load_scene
 
     bar = tqdm(total=None, file=sys.stderr, disable=not sys.stderr.isatty(), leave=False, unit="frame")
 
@@ -53,10 +58,11 @@ def scene_command(scene_path, output, end_time, device, neighbors, collision, ca
 
     with user_errors():
         check_device(device)
+        scene = load_scene(scene_path, parse_settings(settings)) if settings else scene_path
         try:
-            summary = run_scene(scene_path, output=output, end_time=end_time, device=device, neighbors=neighbors,
+            summary = run_scene(scene, output=output, end_time=end_time, device=device, neighbors=neighbors,
                                 collision=collision, cache_directory=cache_dir, on_stage=bar.set_description_str,
-                                on_frame=on_frame)
+                                on_frame=on_frame, overwrite=overwrite)
         finally:
             bar.close()
     if as_json:

@@ -14,7 +14,7 @@ import warp as wp
 
 import voxelizer
 from voxelizer import fileformat, pipeline
-from voxelizer.errors import SceneError, SimulationError
+from voxelizer.errors import OptionError, SceneError, SimulationError
 from voxelizer.scene import Scene, load_scene
 
 from . import observe
@@ -88,13 +88,20 @@ def attach_observers(solver, plan, grid) -> None:
 
 def run_scene(scene_path, *, output=None, end_time=None, device=None, neighbors="sorted", collision="swept",
               cache_directory=None, on_stage: Callable[[str], None] = lambda s: None,
-              on_frame: Callable[[dict], None] = lambda d: None) -> dict:
-    """Simulate a scene file and write its trajectories. Returns a summary dict.
+              on_frame: Callable[[dict], None] = lambda d: None, overwrite: bool = True) -> dict:
+    """Simulate a scene file (or a Scene already loaded) and write its trajectories. Returns a summary dict.
 
+    overwrite False: an existing output file is refused (OptionError) before anything runs; the command line's
+    default, so that a run is never lost to a repeated command.
     Raises InputFileError, SceneError, GeometryError, VoxFileError (bad input) or SimulationError (NaN/Inf state:
     every earlier frame stays in the file).
     """
-    setup = prepare(scene_path, device=device, neighbors=neighbors, collision=collision,
+    scene = scene_path if isinstance(scene_path, Scene) else load_scene(scene_path)
+    if not overwrite:
+        target = Path(output) if output else default_output(scene)
+        if target.exists():
+            raise OptionError(f"{target} exists (an earlier run): pass --overwrite to replace it, or -o another file")
+    setup = prepare(scene, device=device, neighbors=neighbors, collision=collision,
                     cache_directory=cache_directory, on_stage=on_stage)
     scene, params, solver, outcome, removed = setup.scene, setup.params, setup.solver, setup.outcome, setup.removed
     dt, substeps = setup.dt, setup.substeps

@@ -266,3 +266,29 @@ def test_cuda_graphs_replay_what_plain_launches_do_with_odd_step_counts(tmp_path
         noise = np.abs(states[1][k] - states[2][k]).max()
         apart = np.abs(states[0][k] - states[1][k]).max()
         assert apart <= max(10 * noise, floor), f"graph and plain launches part ways in {what}: {apart:.3g} (plain twice: {noise:.3g})"
+
+
+def test_an_existing_run_is_not_overwritten_without_overwrite_and_set_overrides_a_key(tmp_path):
+    """Issue 16: `-o` silently replaced an earlier run; `--set` had no command-line form outside sweeps."""
+    from click.testing import CliRunner
+
+    from cli.simulate import main
+
+    out = tmp_path / "tank.h5"
+    args = ["scene", str(SCENES / "tank_at_rest.toml"), "--device", "cpu", "--end-time", "0.05", "-o", str(out),
+            "--cache-dir", str(tmp_path / "c"), "--set", "time.output_rate=40", "--set", "physics.initial_density=uniform"]
+    first = CliRunner().invoke(main, args)
+    assert first.exit_code == 0, first.output
+    with h5py.File(out, "r") as f:
+        frames = len(f["particles/fluid/position/time"])
+        text = f["parameters"].attrs["scene_text"]
+    assert frames == 3, f"output_rate 40 over 0.05 s: frames 0, 1, 2, got {frames}"
+    assert 'time.output_rate = 40' in text and 'initial_density = "uniform"' in text, text[:300]
+    before = out.stat().st_mtime_ns
+    again = CliRunner().invoke(main, args)
+    assert again.exit_code == 2 and "exists (an earlier run): pass --overwrite" in again.output, again.output
+    assert out.stat().st_mtime_ns == before, "the refused run must not touch the earlier file"
+    replaced = CliRunner().invoke(main, args + ["--overwrite"])
+    assert replaced.exit_code == 0, replaced.output
+    bad = CliRunner().invoke(main, args + ["--overwrite", "--set", "physics.viscosty=1"])
+    assert bad.exit_code == 6 and "physics.viscosty" in bad.output and "Traceback" not in bad.output, bad.output

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import sys
+import time
 from pathlib import Path
 
 import click
@@ -12,6 +13,8 @@ from .common import check_device, exit_codes_epilog, parse_settings, print_json,
 
 NEIGHBOR_CHOICES = ("sorted", "linked")
 COLLISION_CHOICES = ("swept", "point", "none")
+#: wall seconds between progress lines when stderr is not a terminal (and the first frame's and the last's always)
+PROGRESS_LOG_SECONDS = 10.0
 
 
 @click.group(epilog=exit_codes_epilog())
@@ -37,8 +40,11 @@ def main():
               help="Override a scene key, as a sweep does (physics.viscosity=0.002, time.output_rate=200, "
                    "fluid.1.max=[0.2,0.4,0.1]); repeatable; checked like the file; recorded in the run.")
 @click.option("--overwrite", is_flag=True, help="Replace an existing output file (refused without it).")
+@click.option("--quiet", is_flag=True, help="No progress (a bar on a terminal, else a line every "
+                                            f"{PROGRESS_LOG_SECONDS:g} s of wall time).")
 @click.option("--json", "as_json", is_flag=True, help="Print a machine-readable summary on stdout.")
-def scene_command(scene_path, output, end_time, device, neighbors, collision, cache_dir, settings, overwrite, as_json):
+def scene_command(scene_path, output, end_time, device, neighbors, collision, cache_dir, settings, overwrite, quiet,
+                  as_json):
     """Simulate SCENE (.toml): voxelize its static objects (or take them from the cache), fill its fluid blocks,
     run, and append one frame at a time to the trajectory file."""
     quiet_warp()
@@ -47,7 +53,9 @@ def scene_command(scene_path, output, end_time, device, neighbors, collision, ca
     from simulator.run import run_scene
     from voxelizer.scene import load_scene
 
-    bar = tqdm(total=None, file=sys.stderr, disable=not sys.stderr.isatty(), leave=False, unit="frame")
+    terminal = sys.stderr.isatty()
+    bar = tqdm(total=None, file=sys.stderr, disable=quiet or not terminal, leave=False, unit="frame")
+    started, last_line = time.monotonic(), [None]
 
     def on_frame(info):
         if bar.total is None:
@@ -55,6 +63,16 @@ def scene_command(scene_path, output, end_time, device, neighbors, collision, ca
         bar.set_postfix_str(f"t={info['time']:.3f}/{info['end']:.3g} s, {info['steps_per_s']:.0f} steps/s, "
                             f"{info['particles']:,} particles")
         bar.update(1)
+        now = time.monotonic()
+        last = info["frame"] == info["frames"]
+        if quiet or terminal or not (last or last_line[0] is None or now - last_line[0] >= PROGRESS_LOG_SECONDS):
+            return
+        # a log (a file, nohup, a batch job) sees a line now and then, not a bar it cannot draw
+        last_line[0] = now
+        elapsed = now - started
+        eta = elapsed * (info["end"] - info["time"]) / max(info["time"], 1e-12)
+        click.echo(f"frame {info['frame']}/{info['frames']}: t = {info['time']:.4g} of {info['end']:.4g} s, "
+                   f"{info['steps_per_s']:.0f} steps/s, {elapsed:.0f} s elapsed, ~{eta:.0f} s left", err=True)
 
     with user_errors():
         check_device(device)

@@ -268,8 +268,9 @@ def test_cuda_graphs_replay_what_plain_launches_do_with_odd_step_counts(tmp_path
         assert apart <= max(10 * noise, floor), f"graph and plain launches part ways in {what}: {apart:.3g} (plain twice: {noise:.3g})"
 
 
-def test_an_existing_run_is_not_overwritten_without_overwrite_and_set_overrides_a_key(tmp_path):
-    """Issue 16: `-o` silently replaced an earlier run; `--set` had no command-line form outside sweeps."""
+def test_an_existing_run_is_kept_set_overrides_a_key_and_a_log_sees_progress(tmp_path):
+    """Issue 16: `-o` silently replaced an earlier run; `--set` had no command-line form outside sweeps; a log saw
+    no progress (the bar draws only on a terminal)."""
     from click.testing import CliRunner
 
     from cli.simulate import main
@@ -279,6 +280,8 @@ def test_an_existing_run_is_not_overwritten_without_overwrite_and_set_overrides_
             "--cache-dir", str(tmp_path / "c"), "--set", "time.output_rate=40", "--set", "physics.initial_density=uniform"]
     first = CliRunner().invoke(main, args)
     assert first.exit_code == 0, first.output
+    # stderr is no terminal here: progress comes as lines (the first frame's and the last's at least)
+    assert "frame 1/2: t = 0.025 of 0.05 s" in first.output and "frame 2/2: t = 0.05 of 0.05 s" in first.output
     with h5py.File(out, "r") as f:
         frames = len(f["particles/fluid/position/time"])
         text = f["parameters"].attrs["scene_text"]
@@ -288,7 +291,7 @@ def test_an_existing_run_is_not_overwritten_without_overwrite_and_set_overrides_
     again = CliRunner().invoke(main, args)
     assert again.exit_code == 2 and "exists (an earlier run): pass --overwrite" in again.output, again.output
     assert out.stat().st_mtime_ns == before, "the refused run must not touch the earlier file"
-    replaced = CliRunner().invoke(main, args + ["--overwrite"])
-    assert replaced.exit_code == 0, replaced.output
+    replaced = CliRunner().invoke(main, args + ["--overwrite", "--quiet"])
+    assert replaced.exit_code == 0 and "frame 1/2" not in replaced.output, replaced.output
     bad = CliRunner().invoke(main, args + ["--overwrite", "--set", "physics.viscosty=1"])
     assert bad.exit_code == 6 and "physics.viscosty" in bad.output and "Traceback" not in bad.output, bad.output

@@ -49,8 +49,19 @@ def estimate_bytes(spec: GridSpec) -> int:
     return _BYTES_PER_VOXEL * spec.count + columns * (8 + 4 * _CROSSING_BYTES)
 
 
+#: the most elements one Warp array (and a kernel launch) may have: its shapes and indices are signed 32-bit
+MAX_ARRAY_ELEMENTS = 2**31 - 1
+
+
 def check_memory(spec: GridSpec, device: str) -> None:
-    """Raise ResourceError when `spec` cannot fit on `device`."""
+    """Raise ResourceError when `spec` cannot fit on `device`, or has more voxels than one Warp array can index
+    (a grid over 2³¹ voxels that fits in memory crashed inside Warp); the message gives the voxel size that fits."""
+    if spec.count > MAX_ARRAY_ELEMENTS:
+        # the simulator's wall-sample pass covers the grid grown by a few voxels a side: keep 2% in hand
+        fits = spec.voxel_size * (spec.count / (0.98 * MAX_ARRAY_ELEMENTS)) ** (1.0 / 3.0)
+        raise ResourceError(f"a {spec.shape[0]}×{spec.shape[1]}×{spec.shape[2]} grid has {spec.count:,} voxels, more "
+                            f"than the {MAX_ARRAY_ELEMENTS:,} one Warp array can index; use a voxel size of at "
+                            f"least {fits:.4g} m (now {spec.voxel_size:.4g} m), or a coarser resolution")
     need = estimate_bytes(spec)
     dev = wp.get_device(device)
     if dev.is_cuda:

@@ -56,12 +56,6 @@ MAX_ARRAY_ELEMENTS = 2**31 - 1
 def check_memory(spec: GridSpec, device: str) -> None:
     """Raise ResourceError when `spec` cannot fit on `device`, or has more voxels than one Warp array can index
     (a grid over 2³¹ voxels that fits in memory crashed inside Warp); the message gives the voxel size that fits."""
-    if spec.count > MAX_ARRAY_ELEMENTS:
-        # the simulator's wall-sample pass covers the grid grown by a few voxels a side: keep 2% in hand
-        fits = spec.voxel_size * (spec.count / (0.98 * MAX_ARRAY_ELEMENTS)) ** (1.0 / 3.0)
-        raise ResourceError(f"a {spec.shape[0]}×{spec.shape[1]}×{spec.shape[2]} grid has {spec.count:,} voxels, more "
-                            f"than the {MAX_ARRAY_ELEMENTS:,} one Warp array can index; use a voxel size of at "
-                            f"least {fits:.4g} m (now {spec.voxel_size:.4g} m), or a coarser resolution")
     need = estimate_bytes(spec)
     dev = wp.get_device(device)
     if dev.is_cuda:
@@ -72,6 +66,12 @@ def check_memory(spec: GridSpec, device: str) -> None:
         raise ResourceError(f"a {spec.shape[0]}×{spec.shape[1]}×{spec.shape[2]} grid needs about {need / 2**30:.2f} GiB, "
                             f"more than 80% of {where} ({have / 2**30:.2f} GiB free); use a coarser resolution "
                             "or a larger voxel size")
+    if spec.count > MAX_ARRAY_ELEMENTS:
+        # the simulator's wall-sample pass covers the grid grown by a few voxels a side: keep 2% in hand
+        fits = spec.voxel_size * (spec.count / (0.98 * MAX_ARRAY_ELEMENTS)) ** (1.0 / 3.0)
+        raise ResourceError(f"a {spec.shape[0]}×{spec.shape[1]}×{spec.shape[2]} grid has {spec.count:,} voxels, more "
+                            f"than the {MAX_ARRAY_ELEMENTS:,} one Warp array can index; use a voxel size of at "
+                            f"least {fits:.4g} m (now {spec.voxel_size:.4g} m), or a coarser resolution")
 
 
 def _available_host_memory() -> int:

@@ -87,8 +87,10 @@ def scene_command(scene_path, output, end_time, device, neighbors, collision, ca
         print_json(summary)
         return
     removed = summary["removed_particles"]
+    # frame 0 is the start: N frames simulated are N + 1 stored (render's "frame N (of 0-N)", export's N + 1 files)
     click.echo(f"simulated {summary['particles']:,} particles for {summary['frames']} frames "
-               f"({summary['steps']:,} steps of {summary['dt'] * 1e3:.3g} ms) on {summary['device']} "
+               f"({summary['steps']:,} steps of {summary['dt'] * 1e3:.3g} ms; frames 0-{summary['frames']} stored) "
+               f"on {summary['device']} "
                f"in {summary['wall_s']:.1f} s ({summary['steps_per_s']:.0f} steps/s, "
                f"{summary['particle_steps_per_s']:.3g} particle-steps/s)")
     click.echo(f"  voxel file {'from cache' if summary['vox_from_cache'] else 'voxelized'}: {summary['vox_path']}")

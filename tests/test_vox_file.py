@@ -2,6 +2,7 @@
 damage that is always detected."""
 
 import hashlib
+import re
 import json
 import struct
 from pathlib import Path
@@ -165,7 +166,7 @@ def test_unknown_versions_are_refused(version):
 def test_a_format_2_file_without_its_labels_plane_is_refused():
     """Version 1's layout under a version-2 prefix: the checksum holds, the contents do not."""
     data = with_version(FORMAT1_FILE.read_bytes(), 2)
-    with pytest.raises(VoxFileError, match="inconsistent"):
+    with pytest.raises(VoxFileError, match="header: planes: expected one entry each for boundary, interior, labels"):
         fileformat.decode(data)
 
 
@@ -194,3 +195,63 @@ def test_labels_must_be_uint8_of_the_grid_shape():
     for labels in (np.zeros(grid.shape, np.int32), np.zeros((5, 7, 12), np.uint8)):
         with pytest.raises(ValueError, match="uint8"):
             VoxelGrid(grid.spec, grid.boundary, grid.interior, {}, labels)
+
+
+def with_header(data: bytes, change) -> bytes:
+    """`data` with its header JSON passed through change(header), which edits the dict in place (returning None)
+    or returns what to write instead (any JSON value, or raw bytes); the prefix's length and the checksum are made
+    to match again: a well-formed file describing an impossible grid."""
+    header_len = struct.unpack_from("<I", data, 12)[0]
+    header = json.loads(data[16:16 + header_len])
+    new = change(header)
+    text = new if isinstance(new, bytes) else json.dumps(header if new is None else new).encode()
+    body = data[:12] + struct.pack("<I", len(text)) + text + data[16 + header_len:-32]
+    return body + hashlib.sha256(body).digest()
+
+
+def _drop(key):
+    def change(h):
+        del h[key]
+    return change
+
+
+def _set(key, value):
+    def change(h):
+        h[key] = value
+    return change
+
+
+@pytest.mark.parametrize("change, named", [
+    (_set("shape", [-4, 8, 8]), "header: shape [-4, 8, 8]: expected three positive integers"),
+    (_set("shape", [400000, 400000, 400000]), "raw_bytes"),
+    (_set("shape", [8, 8]), "header: shape"),
+    (_set("voxel_size", 0), "header: voxel_size 0: expected a finite number > 0"),
+    (_set("voxel_size", -1.0), "header: voxel_size"),
+    (_set("voxel_size", "0.1"), "header: voxel_size"),
+    (_set("origin", [0.0, None, 0.0]), "header: origin"),
+    (_drop("origin"), "header: origin None"),
+    (_drop("planes"), "header: planes"),
+    (lambda h: h["planes"][0].update(name="bogus"), "header: planes: expected one entry each"),
+    (lambda h: h["planes"][0].update(stored_bytes=h["planes"][0]["stored_bytes"] + 1), "stored_bytes add up"),
+    (_set("label_count", 300), "header: label_count 300"),
+    (lambda h: [1, 2, 3], "header: a list, expected a JSON object"),
+    (lambda h: "a string", "header: a str, expected a JSON object"),
+    (lambda h: b"\xff\xfe not utf-8", "header: not UTF-8 JSON"),
+])
+def test_a_header_that_describes_an_impossible_grid_is_refused_naming_the_field(tmp_path, change, named):
+    """Issue 16's harness: such files passed `voxelize info` (exit 0) and crashed decode with KeyError, TypeError,
+    JSONDecodeError, UnicodeDecodeError. Every field is checked against the payload before use: exit 7."""
+    data = with_header(fileformat.encode(random_grid()), change)
+    with pytest.raises(VoxFileError, match=re.escape(named)) as caught:
+        fileformat.decode(data)
+    assert caught.value.exit_code == 7
+    path = tmp_path / "bad.vox"
+    path.write_bytes(data)
+    with pytest.raises(VoxFileError, match=re.escape(named)):
+        fileformat.read_header(path)  # `voxelize info`'s reader
+
+
+def test_the_header_rewriter_changes_nothing_it_is_not_asked_to():
+    grid = random_grid()
+    again = fileformat.decode(with_header(fileformat.encode(grid), lambda h: None))
+    assert np.array_equal(again.boundary, grid.boundary) and np.array_equal(again.interior, grid.interior)

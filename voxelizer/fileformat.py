@@ -124,10 +124,10 @@ def decode(data: bytes, source: str = "<bytes>") -> VoxelGrid:
     """
     version = _verify(data, source)
     body = data[:-_DIGEST_BYTES]
+    header = checked_header(data, source, version)
     header_len = _PREFIX.unpack_from(data)[2]
     start = _PREFIX.size
     try:
-        header = json.loads(body[start:start + header_len])
         shape = tuple(int(n) for n in header["shape"])
         offset = start + header_len
         decompressor = zstandard.ZstdDecompressor()
@@ -148,6 +148,66 @@ def decode(data: bytes, source: str = "<bytes>") -> VoxelGrid:
     meta = {k: v for k, v in header.items() if k not in ("shape", "origin", "voxel_size", "planes")}
     spec = GridSpec(shape, tuple(float(o) for o in header["origin"]), float(header["voxel_size"]))
     return VoxelGrid(spec, planes["boundary"], planes["interior"], meta, labels)
+
+
+def _is_int(v) -> bool:
+    return isinstance(v, int) and not isinstance(v, bool)
+
+
+def _is_finite(v) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool) and bool(np.isfinite(v))
+
+
+def checked_header(data: bytes, source: str, version: int) -> dict:
+    """The header of a file whose checksum held, every field the reader uses checked against the payload first:
+    a well-formed file can still describe an impossible grid (a writer's bug, or a hand edit under a fresh
+    checksum). Raises VoxFileError naming the field and what is allowed."""
+    def bad(what: str):
+        return VoxFileError(f"{source}: header: {what}")
+
+    header_len = _PREFIX.unpack_from(data)[2]
+    payload = len(data) - _DIGEST_BYTES - _PREFIX.size
+    if not 0 < header_len <= payload:
+        raise bad(f"length {header_len} does not fit the file ({payload} bytes after the prefix)")
+    try:
+        header = json.loads(data[_PREFIX.size:_PREFIX.size + header_len].decode("utf-8"))
+    except (UnicodeDecodeError, ValueError) as exc:
+        raise bad(f"not UTF-8 JSON ({exc.__class__.__name__})") from None
+    if not isinstance(header, dict):
+        raise bad(f"a {type(header).__name__}, expected a JSON object")
+    shape = header.get("shape")
+    if not (isinstance(shape, list) and len(shape) == 3 and all(_is_int(n) and n > 0 for n in shape)):
+        raise bad(f"shape {shape!r}: expected three positive integers")
+    origin = header.get("origin")
+    if not (isinstance(origin, list) and len(origin) == 3 and all(_is_finite(o) for o in origin)):
+        raise bad(f"origin {origin!r}: expected three finite numbers")
+    size = header.get("voxel_size")
+    if not (_is_finite(size) and size > 0):
+        raise bad(f"voxel_size {size!r}: expected a finite number > 0")
+    planes = header.get("planes")
+    wanted = PLANES if version >= 2 else PLANES[:2]
+    if not (isinstance(planes, list) and all(isinstance(e, dict) for e in planes)
+            and sorted(e.get("name") for e in planes if isinstance(e.get("name"), str)) == sorted(wanted)
+            and len(planes) == len(wanted)):
+        raise bad(f"planes: expected one entry each for {', '.join(wanted)}")
+    nx, ny, nz = shape
+    stored = 0
+    for entry in planes:
+        name, encoding = entry["name"], entry.get("encoding", "bits")
+        if encoding != ENCODINGS[name]:
+            raise bad(f"plane {name}: encoding {encoding!r}, expected {ENCODINGS[name]!r}")
+        raw = nx * ny * ((nz + 7) // 8) if encoding == "bits" else nx * ny * nz
+        if entry.get("raw_bytes") != raw:
+            raise bad(f"plane {name}: raw_bytes {entry.get('raw_bytes')!r}, the shape {shape} needs {raw}")
+        if not (_is_int(entry.get("stored_bytes")) and entry["stored_bytes"] >= 0):
+            raise bad(f"plane {name}: stored_bytes {entry.get('stored_bytes')!r}, expected an integer ≥ 0")
+        stored += entry["stored_bytes"]
+    if stored != payload - header_len:
+        raise bad(f"the planes' stored_bytes add up to {stored}, the file holds {payload - header_len} after the "
+                  "header")
+    if version >= 2 and not (_is_int(header.get("label_count")) and 0 <= header["label_count"] <= MAX_LABEL):
+        raise bad(f"label_count {header.get('label_count')!r}: expected an integer 0-{MAX_LABEL}")
+    return header
 
 
 def unpack_plane(raw: bytes, shape: tuple[int, int, int], encoding: str) -> np.ndarray:
@@ -203,8 +263,7 @@ def read_header(path) -> dict:
     (from the prefix, not stored in the header)."""
     data = _read(path)
     version = _verify(data, str(path))
-    header_len = _PREFIX.unpack_from(data)[2]
-    return dict(json.loads(data[_PREFIX.size:_PREFIX.size + header_len]), format_version=version)
+    return dict(checked_header(data, str(path), version), format_version=version)
 
 
 def _umask() -> int:

@@ -191,7 +191,11 @@ def _warn_about_gaps(summary: dict) -> None:
     """A shell with gaps lets particles through: say so every time the file is used, never silently."""
     gaps = summary.get("shell_gap_voxels", 0)
     if gaps:
-        hint = "; --method conservative closes them" if summary.get("method") == "paper" else ""
+        if summary.get("method") == "paper":
+            hint = "; --method conservative closes them"
+        else:  # the conservative shell is closed around a closed surface: an open or self-crossing mesh is left
+            hint = ("; the mesh is likely open (`voxelize info FILE.vox --json` lists each part's open edges under "
+                    "repair): close its holes, or give its thin parts a voxel's thickness, and voxelize again")
         warnings.warn(f"the boundary shell has gaps: {gaps:,} interior voxels touch free voxels, so particles can "
                       f"pass between material and free space there (method {summary.get('method')}){hint}",
                       stacklevel=3)

@@ -5,6 +5,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 from click.testing import CliRunner
 
@@ -195,3 +196,15 @@ def test_a_grid_over_the_31_bit_index_limit_is_refused_with_the_voxel_size_that_
     assert caught.value.exit_code == 5
     fits = float(str(caught.value).split("at least ")[1].split(" m")[0])
     assert (0.0013 / fits) ** 3 <= MAX_ARRAY_ELEMENTS, "the voxel size offered gives a grid that fits"
+
+
+@pytest.mark.parametrize("suffix", ["obj", "ply", "stl", "off"])
+def test_a_mesh_of_random_bytes_is_a_clear_error_that_blames_the_file(tmp_path, suffix):
+    """Issue 16's harness: random bytes as an .obj blamed a missing Python module ("No module named
+    'charset_normalizer'"). Exit 3, the file named, no module, no traceback."""
+    path = tmp_path / f"noise.{suffix}"
+    path.write_bytes(np.random.default_rng(7).integers(0, 256, 4000, dtype=np.uint8).tobytes())
+    result = run("mesh", path, "-o", tmp_path / "noise.vox")
+    assert result.exit_code in (3, 4), result.output  # unreadable (3), or read and holding no triangles (4)
+    assert str(path) in result.output and "module" not in result.output and "Traceback" not in result.output
+    assert not (tmp_path / "noise.vox").exists()

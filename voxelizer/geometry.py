@@ -58,7 +58,11 @@ def read_mesh(path: Path) -> trimesh.Trimesh:
     try:
         scene = trimesh.load(path, force="scene", process=False)
     except Exception as exc:  # trimesh raises many kinds; all mean "this file cannot be read"
-        raise InputFileError(f"{path}: cannot read as .{suffix}: {exc}") from None
+        # a text format whose bytes are not UTF-8 sends trimesh to an optional encoding detector: its absence
+        # ("No module named 'charset_normalizer'") is not the user's problem, the file's bytes are
+        why = ("its bytes are not text trimesh can decode (a binary or damaged file?)" if isinstance(exc, ImportError)
+               else str(exc))
+        raise InputFileError(f"{path}: cannot read as .{suffix}: {why}") from None
     # Geometry only, placed by the file's own scene graph; materials and textures are not needed.
     pieces = []
     for node in scene.graph.nodes_geometry:

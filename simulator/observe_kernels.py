@@ -185,7 +185,7 @@ def find_levels(sums: wp.array(dtype=wp.vec3), velocity_sums: wp.array(dtype=wp.
 def wall_push_on(xj: wp.vec3, vj: wp.vec3, rhoj: float, xb: wp.vec3, rhob: float, c: Constants,
                  scale: float) -> wp.vec3:
     """The acceleration wall sample b gives fluid particle j in the step (sph_kernels.wall_pair_push)."""
-    p, f = wall_pair_push(xj, vj, pressure_of(rhoj, c), rhoj, xb, rhob, c)
+    p, f, _ = wall_pair_push(xj, vj, pressure_of(rhoj, c), rhoj, xb, rhob, c)
     return p * (c.boundary_mass * scale / rhoj) + f * c.boundary_mass
 
 

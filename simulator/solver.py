@@ -62,10 +62,10 @@ def make_constants(p: SimParams, voxel_size: float) -> sk.Constants:
     c.av_alpha_c0 = p.artificial_viscosity * p.sound_speed
     c.av_h = 0.5 * p.h  # the smoothing length of the usual kernels is half of Müller's support radius
     c.muller = 1 if p.formulation == "muller" else 0
-    # diffusion acts on the integrated (continuity) density only: the summation recomputes it every step
-    # (δ (h/2) c0 times the pair's 2 V, V = m / ρ0: sph_kernels.density_diffusion_pair)
     c.shifting = p.shifting
     c.surface_divergence = SURFACE_DIVERGENCE
+    # diffusion acts on the integrated (continuity) density only: the summation recomputes it every step
+    # (δ (h/2) c0 times the pair's 2 V, V = m / ρ0: sph_kernels.density_diffusion_pair)
     c.diffusion = 0.0
     if p.density == "continuity":
         c.diffusion = p.density_diffusion * c.av_h * p.sound_speed * 2.0 * p.mass / p.rest_density

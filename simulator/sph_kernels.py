@@ -211,7 +211,8 @@ def wall_pair_push(xi: wp.vec3, vi: wp.vec3, pi: float, rhoi: float, xb: wp.vec3
     a_ib = pressure · m_b scale / ρ_i + friction · m_b [m/s²]: the pressure term ∇W (−ρ_i (p_i/ρ_i² + p_b/ρ_b²))
     and Monaghan's artificial viscosity against a neighbour at rest. Written once for both sides: the fluid's
     acceleration (`wall_acceleration`) and the force of the fluid on the wall (observe_kernels.py). Two terms, not
-    their sum, so that the fluid's sum over samples scales each once, as it always has (same rounding)."""
+    their sum, so that the fluid's sum over samples scales each once, as it always has (same rounding); and ∇W_ib
+    (particle shifting sums it)."""
     d = xi - xb
     r = wp.length(d)
     grad = grad_w_spiky(d, r, c)
@@ -221,16 +222,18 @@ def wall_pair_push(xi: wp.vec3, vi: wp.vec3, pi: float, rhoi: float, xb: wp.vec3
     if approach < 0.0:
         mu = c.av_h * approach / (r * r + 0.01 * c.av_h * c.av_h)
         friction = grad * (c.av_alpha_c0 * mu / (0.5 * (rhoi + rhob)))
-    return pressure, friction
+    return pressure, friction, grad
 
 
 @wp.func
 def wall_acceleration(xi: wp.vec3, vi: wp.vec3, pi: float, rhoi: float, wall_x: wp.array(dtype=wp.vec3),
                       wall_rho: wp.array(dtype=float), wall_start: wp.array(dtype=wp.int32),
-                      wall_end: wp.array(dtype=wp.int32), g: CellGrid, c: Constants, scale: float) -> wp.vec3:
+                      wall_end: wp.array(dtype=wp.int32), g: CellGrid, c: Constants, scale: float):
     """The push of the wall samples within h (`wall_pair_push`), −m_b (p_i/ρ_i² + p_b/ρ_b²) ∇W(x_i − x_b) and
     the artificial viscosity, each sample at rest with its own density ρ_b (its solid neighbours and the fluid
-    near it, wall_kernels.py) and pressure p_b.
+    near it, wall_kernels.py) and pressure p_b; with particle shifting on (c.shifting > 0) also the samples'
+    shares of ∇C and ∇·r, Σ V_b ∇W_ib and Σ V_b (x_b − x_i) · ∇W_ib (V_b = m_b / ρ0; `shift_direction`), from
+    the same loop. Returns (acceleration, those two).
 
     Why this form: it is −∂/∂x_i of the total compression energy Σ m e(ρ) of fluid *and* samples (the p_i term
     from the sample in ρ_i, the p_b term from the particle in ρ_b), so the wall does no net work and the consistent
@@ -243,6 +246,8 @@ def wall_acceleration(xi: wp.vec3, vi: wp.vec3, pi: float, rhoi: float, wall_x: 
     ci = cell_of(xi, g)
     pressure = wp.vec3(0.0)
     viscous = wp.vec3(0.0)
+    crowding = wp.vec3(0.0)
+    divergence = float(0.0)
     for dx in range(-CELL_REACH, CELL_REACH + 1):
         for dy in range(-CELL_REACH, CELL_REACH + 1):
             cx = ci[0] + dx
@@ -251,10 +256,15 @@ def wall_acceleration(xi: wp.vec3, vi: wp.vec3, pi: float, rhoi: float, wall_x: 
                 first = cell_index(wp.vec3i(cx, cy, wp.max(ci[2] - CELL_REACH, 0)), g)
                 last = cell_index(wp.vec3i(cx, cy, wp.min(ci[2] + CELL_REACH, g.dims[2] - 1)), g)
                 for b in range(wall_start[first], wall_end[last]):
-                    p, f = wall_pair_push(xi, vi, pi, rhoi, wall_x[b], wall_rho[b], c)
+                    p, f, grad = wall_pair_push(xi, vi, pi, rhoi, wall_x[b], wall_rho[b], c)
                     pressure += p
                     viscous += f
-    return pressure * (c.boundary_mass * scale / rhoi) + viscous * c.boundary_mass
+                    if c.shifting > 0.0:
+                        crowding += grad
+                        divergence -= wp.dot(xi - wall_x[b], grad)
+    wall_volume = c.boundary_mass / c.rest_density
+    return (pressure * (c.boundary_mass * scale / rhoi) + viscous * c.boundary_mass, crowding * wall_volume,
+            divergence * wall_volume)
 
 
 @wp.func
@@ -299,35 +309,17 @@ def compute_density_sorted(x: wp.array(dtype=wp.vec3), cell_start: wp.array(dtyp
 
 
 @wp.func
-def shift_direction(xi: wp.vec3, crowding: wp.vec3, divergence: float, wall_x: wp.array(dtype=wp.vec3),
-                    wall_start: wp.array(dtype=wp.int32), wall_end: wp.array(dtype=wp.int32), g: CellGrid,
+def shift_direction(crowding: wp.vec3, divergence: float, wall_crowding: wp.vec3, wall_divergence: float,
                     c: Constants, scale: float) -> wp.vec3:
-    """Particle shifting's ∇C_i = Σ_j V_j ∇W_ij over the fluid (`crowding`) and the wall samples (V = m / ρ0 and
-    m_b / ρ0), or 0 at a free surface: where ∇·r = Σ V (x_j − x_i) · ∇W, times the lattice correction, falls
-    below c.surface_divergence (3 in a full neighbourhood), shifting along ∇C would pull the surface's particles
-    outwards into the gap (Lind et al. 2012; DualSPHysics' free-surface threshold). kick_drift moves the particle
-    by −A (h/2) |v| dt ∇C."""
-    ci = cell_of(xi, g)
-    wall_crowding = wp.vec3(0.0)
-    wall_divergence = float(0.0)
-    for dx in range(-CELL_REACH, CELL_REACH + 1):
-        for dy in range(-CELL_REACH, CELL_REACH + 1):
-            cx = ci[0] + dx
-            cy = ci[1] + dy
-            if cx >= 0 and cx < g.dims[0] and cy >= 0 and cy < g.dims[1]:
-                first = cell_index(wp.vec3i(cx, cy, wp.max(ci[2] - CELL_REACH, 0)), g)
-                last = cell_index(wp.vec3i(cx, cy, wp.min(ci[2] + CELL_REACH, g.dims[2] - 1)), g)
-                for b in range(wall_start[first], wall_end[last]):
-                    d = xi - wall_x[b]
-                    grad = grad_w_spiky(d, wp.length(d), c)
-                    wall_crowding += grad
-                    wall_divergence -= wp.dot(d, grad)
+    """Particle shifting's ∇C_i = Σ_j V_j ∇W_ij over the fluid (`crowding`, Σ ∇W_ij, V = m / ρ0) and the wall
+    samples (`wall_crowding`, already times their volumes: `wall_acceleration`), or 0 at a free surface: where
+    ∇·r = Σ V (x_j − x_i) · ∇W, times the lattice correction, falls below c.surface_divergence (3 in a full
+    neighbourhood), shifting along ∇C would pull the surface's particles outwards into the gap (Lind et al. 2012;
+    DualSPHysics' free-surface threshold). kick_drift moves the particle by −A (h/2) |v| dt ∇C."""
     volume = c.mass / c.rest_density
-    wall_volume = c.boundary_mass / c.rest_density
-    total_divergence = (divergence * volume + wall_divergence * wall_volume) * scale
-    if total_divergence < c.surface_divergence:
+    if (divergence * volume + wall_divergence) * scale < c.surface_divergence:
         return wp.vec3(0.0)
-    return crowding * volume + wall_crowding * wall_volume
+    return crowding * volume + wall_crowding
 
 
 @wp.kernel
@@ -365,12 +357,13 @@ def compute_acceleration_linked(x: wp.array(dtype=wp.vec3), v: wp.array(dtype=wp
                                 crowding += grad
                                 divergence -= wp.dot(xi - x[j], grad)
                         j = next_in_cell[j]
-    a[i] = c.gravity + force * (c.mass / rho[i]) + wall_acceleration(xi, vi, pi, rho[i], wall_x, wall_rho, wall_start,
-                                                                      wall_end, g, c, scale)
+    wall_a, wall_crowding, wall_divergence = wall_acceleration(xi, vi, pi, rho[i], wall_x, wall_rho, wall_start,
+                                                               wall_end, g, c, scale)
+    a[i] = c.gravity + force * (c.mass / rho[i]) + wall_a
     if c.diffusion > 0.0:
         diffusion[i] = diffused
     if c.shifting > 0.0:
-        shift[i] = shift_direction(xi, crowding, divergence, wall_x, wall_start, wall_end, g, c, scale)
+        shift[i] = shift_direction(crowding, divergence, wall_crowding, wall_divergence, c, scale)
 
 
 @wp.kernel
@@ -405,12 +398,13 @@ def compute_acceleration_sorted(x: wp.array(dtype=wp.vec3), v: wp.array(dtype=wp
                         if c.shifting > 0.0:
                             crowding += grad
                             divergence -= wp.dot(xi - x[j], grad)
-    a[i] = c.gravity + force * (c.mass / rho[i]) + wall_acceleration(xi, vi, pi, rho[i], wall_x, wall_rho, wall_start,
-                                                                      wall_end, g, c, scale)
+    wall_a, wall_crowding, wall_divergence = wall_acceleration(xi, vi, pi, rho[i], wall_x, wall_rho, wall_start,
+                                                               wall_end, g, c, scale)
+    a[i] = c.gravity + force * (c.mass / rho[i]) + wall_a
     if c.diffusion > 0.0:
         diffusion[i] = diffused
     if c.shifting > 0.0:
-        shift[i] = shift_direction(xi, crowding, divergence, wall_x, wall_start, wall_end, g, c, scale)
+        shift[i] = shift_direction(crowding, divergence, wall_crowding, wall_divergence, c, scale)
 
 
 @wp.kernel

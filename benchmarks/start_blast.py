@@ -15,18 +15,15 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import tempfile
 import time
 from pathlib import Path
 
 from common import ROOT  # noqa: E402  (puts the repository on sys.path, quiets Warp)
 
-import h5py  # noqa: E402
-import numpy as np  # noqa: E402
 import warp as wp  # noqa: E402
 
-from simulator import particles  # noqa: E402
+from simulator import analysis, particles  # noqa: E402
 from simulator.run import run_scene  # noqa: E402
 from voxelizer.errors import SimulationError  # noqa: E402
 from voxelizer.scene import load_scene  # noqa: E402
@@ -35,25 +32,7 @@ SCENES = ROOT / "benchmarks/scenes"
 
 
 def score(path: Path, summary: dict) -> dict:
-    with h5py.File(path, "r") as f:
-        x = f["particles/fluid/position/value"][:]
-        v = f["particles/fluid/velocity/value"][:]
-        t = f["particles/fluid/position/time"][:]
-        spacing = json.loads(f["parameters"].attrs["parameters"])["spacing"]
-        energy = {k: f[f"observables/energy_{k}/value"][:] for k in ("potential", "elastic", "change")}
-    up = 1  # gravity along −y in these scenes
-    top, low = x[0][:, up].max(), x[:, :, up].min()
-    free_fall = math.sqrt(2 * 9.81 * (top - low) + float(np.linalg.norm(v[0], axis=1).max()) ** 2)
-    speed = np.linalg.norm(v, axis=2).max(axis=1)
-    column = top - x[0][:, up].min() + spacing
-    late = speed[t >= 0.1]
-    return {"particles": summary["particles"], "max_speed": float(speed.max()), "free_fall_speed": free_fall,
-            "speed_over_free_fall": float(speed.max() / free_fall),
-            "risen": int((x[:, :, up] > top + spacing).any(axis=0).sum()),
-            "energy_gain": float(energy["change"].max()), "energy_change_final": float(energy["change"][-1]),
-            "elastic_at_start_over_potential": float(energy["elastic"][0] / energy["potential"][0]),
-            "max_speed_after_0.1s": float(late.max()) if len(late) else None,
-            "still_bound_0.05_sqrt_gH": 0.05 * math.sqrt(9.81 * column), "wall_s": summary["wall_s"]}
+    return {"particles": summary["particles"], **analysis.spray_scores(path), "wall_s": summary["wall_s"]}
 
 
 def block_lattice(lower, upper, spacing, grid):

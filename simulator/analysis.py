@@ -86,3 +86,26 @@ def risen(positions: np.ndarray, spacing: float, up: int = 1) -> int:
     """Particles that rise more than a spacing above the highest start at some frame (issue 15's spray count)."""
     top = positions[0][:, up].max()
     return int((positions[:, :, up] > top + spacing).any(axis=0).sum())
+
+
+def spray_scores(path, up: int = 1) -> dict:
+    """Issue 15's scores of a run file (gravity along −axis `up`): the fastest particle against the free-fall speed
+    from the highest start to the lowest point reached (with the fastest start's speed), the particles risen over
+    a spacing above the highest start, the max speed from 0.1 s on against still water's 0.05 √(gH), and the
+    energy budget's largest gain, final change and the start's elastic energy over its potential."""
+    with h5py.File(path, "r") as f:
+        x = f["particles/fluid/position/value"][:]
+        v = f["particles/fluid/velocity/value"][:]
+        t = f["particles/fluid/position/time"][:]
+        spacing = json.loads(f["parameters"].attrs["parameters"])["spacing"]
+        energy = {k: f[f"observables/energy_{k}/value"][:] for k in ("potential", "elastic", "change")}
+    top, low = x[0][:, up].max(), x[:, :, up].min()
+    free_fall = float(np.sqrt(2 * 9.81 * (top - low) + float(np.linalg.norm(v[0], axis=1).max()) ** 2))
+    speed = np.linalg.norm(v, axis=2).max(axis=1)
+    late = speed[t >= 0.1]
+    return {"max_speed": float(speed.max()), "free_fall_speed": free_fall,
+            "speed_over_free_fall": float(speed.max() / free_fall), "risen": risen(x, spacing, up),
+            "energy_gain": float(energy["change"].max()), "energy_change_final": float(energy["change"][-1]),
+            "elastic_at_start_over_potential": float(energy["elastic"][0] / energy["potential"][0]),
+            "max_speed_after_0.1s": float(late.max()) if len(late) else None,
+            "still_bound_0.05_sqrt_gH": 0.05 * float(np.sqrt(9.81 * (top - x[0][:, up].min() + spacing)))}

@@ -4,15 +4,11 @@ release, still water in a mesh tank below 0.05 √(gH) after 0.1 s, and an energ
 pours that do not meet their targets yet are strict xfails with today's numbers: when a remedy fixes them, they
 fail here until they are made plain tests."""
 
-import json
-import math
 
-import h5py
-import numpy as np
 import pytest
 from conftest import ROOT_DIR
 
-from simulator.analysis import risen
+from simulator.analysis import spray_scores
 from simulator.run import run_scene
 
 SCENES = ROOT_DIR / "benchmarks/scenes"
@@ -27,17 +23,10 @@ def scored(tmp_path_factory):
         if name not in cache:
             summary = run_scene(SCENES / f"{name}.toml", output=folder / f"{name}.h5", device="cpu",
                                 cache_directory=folder / "cache")
-            with h5py.File(folder / f"{name}.h5", "r") as f:
-                x = f["particles/fluid/position/value"][:]
-                v = f["particles/fluid/velocity/value"][:]
-                t = f["particles/fluid/position/time"][:]
-                spacing = json.loads(f["parameters"].attrs["parameters"])["spacing"]
-            top, low = x[0][:, 1].max(), x[:, :, 1].min()
-            speed = np.linalg.norm(v, axis=2).max(axis=1)
-            column = top - x[0][:, 1].min() + spacing
-            cache[name] = {"over_free_fall": float(speed.max() / math.sqrt(2 * 9.81 * (top - low))),
-                           "risen": risen(x, spacing), "energy_gain": summary["energy_gain"],
-                           "after": float(speed[t >= 0.1].max()), "still_bound": 0.05 * math.sqrt(9.81 * column)}
+            s = spray_scores(folder / f"{name}.h5")
+            cache[name] = {"over_free_fall": s["speed_over_free_fall"], "risen": s["risen"],
+                           "energy_gain": summary["energy_gain"], "after": s["max_speed_after_0.1s"],
+                           "still_bound": s["still_bound_0.05_sqrt_gH"]}
         return cache[name]
 
     return score

@@ -174,7 +174,7 @@ class Observers:
                             starts=wp.array(starts, dtype=wp.vec3, device=dev),
                             ends=wp.array(ends, dtype=wp.vec3, device=dev),
                             sums=wp.zeros(len(points), dtype=wp.vec3, device=dev),
-                            velocity_sums=wp.zeros(len(points), dtype=wp.vec3, device=dev),
+                            velocity_sums=wp.zeros(0, dtype=wp.vec3, device=dev),  # a level needs no velocity
                             level=wp.zeros((cap(every), len(members)), dtype=float, device=dev),
                             surface=wp.zeros((cap(every), len(members)), dtype=wp.vec3, device=dev)))
         return out
@@ -284,7 +284,7 @@ class Observers:
                       inputs=[group["points"], x, v, rho, *lists, s.cells, s.constants, self.cell_mass, self.clock,
                               group["every"]], outputs=sums)
             wp.launch(ok.find_levels, dim=len(group["names"]), device=dev,
-                      inputs=[*sums, group["starts"], group["ends"], group["k"], self.clock, group["every"]],
+                      inputs=[group["sums"], group["starts"], group["ends"], group["k"], self.clock, group["every"]],
                       outputs=[group["level"], group["surface"]])
         f = self.forces
         if f and s.wall.count:

@@ -81,7 +81,8 @@ def add_fluid_sums(p: int, xp: wp.vec3, j: int, x: wp.array(dtype=wp.vec3), v: w
     w = shepard_weight(xp, x[j], rho[j], cell_mass, c)
     if w > 0.0:
         wp.atomic_add(sums, p, wp.vec3(w, w * rho[j], w * pressure_of(rho[j], c)))
-        wp.atomic_add(velocity_sums, p, w * v[j])
+        if velocity_sums.shape[0] > 0:  # gauges pass none: a level reads the kernel sum only
+            wp.atomic_add(velocity_sums, p, w * v[j])
 
 
 @wp.kernel
@@ -90,8 +91,9 @@ def accumulate_fluid_sums_sorted(points: wp.array(dtype=wp.vec3), x: wp.array(dt
                                  cell_start: wp.array(dtype=wp.int32), cell_end: wp.array(dtype=wp.int32),
                                  g: CellGrid, c: Constants, cell_mass: float, clock: wp.array(dtype=wp.int32),
                                  every: int, sums: wp.array(dtype=wp.vec3), velocity_sums: wp.array(dtype=wp.vec3)):
-    """sums[p] += (Σ V W, Σ V W ρ, Σ V W p), velocity_sums[p] += Σ V W v over one cell column of point p's stencil,
-    on the steps the section samples (dim: points × COLUMNS; the sums start at 0, the reading kernel resets them)."""
+    """sums[p] += (Σ V W, Σ V W ρ, Σ V W p), velocity_sums[p] += Σ V W v (when it has entries: gauges pass none)
+    over one cell column of point p's stencil, on the steps the section samples (dim: points × COLUMNS; the sums
+    start at 0, the reading kernel resets them)."""
     p, column = wp.tid()
     if sample_slot(clock, every) < 0:
         return
@@ -148,7 +150,7 @@ def store_probes(sums: wp.array(dtype=wp.vec3), velocity_sums: wp.array(dtype=wp
 
 
 @wp.kernel
-def find_levels(sums: wp.array(dtype=wp.vec3), velocity_sums: wp.array(dtype=wp.vec3), starts: wp.array(dtype=wp.vec3), ends: wp.array(dtype=wp.vec3),
+def find_levels(sums: wp.array(dtype=wp.vec3), starts: wp.array(dtype=wp.vec3), ends: wp.array(dtype=wp.vec3),
                 points_per_gauge: int, clock: wp.array(dtype=wp.int32), every: int, level: wp.array2d(dtype=float),
                 surface: wp.array2d(dtype=wp.vec3)):
     """Per gauge: the first point from its start where the kernel sum falls below SURFACE_KERNEL_SUM, linearly
@@ -174,7 +176,6 @@ def find_levels(sums: wp.array(dtype=wp.vec3), velocity_sums: wp.array(dtype=wp.
             previous = current
     for k in range(points_per_gauge):
         sums[k0 + k] = wp.vec3(0.0)
-        velocity_sums[k0 + k] = wp.vec3(0.0)
     if slot < level.shape[0]:
         line = ends[gauge] - starts[gauge]
         level[slot, gauge] = fraction * wp.length(line)

@@ -27,76 +27,63 @@ from the same positions, densities, r and ∇W of the step's start, and added by
 of a step at 1M particles on an H100 either way (a second pass here that read ρ_j again: 23%).
 """
 
+import functools
+
 import warp as wp
 
-from .sph_kernels import CELL_REACH, CellGrid, Constants, cell_index, cell_of, grad_w_spiky
+from .sph_kernels import CellGrid, Constants, grad_w_spiky
+from .walks import Points, points_of, stencil_walk
+
+
+@wp.struct
+class RateSums:
+    """Particle i's velocity and its density rate's sum so far (over m, or m_b for the wall samples)."""
+
+    vi: wp.vec3
+    total: float
 
 
 @wp.func
-def wall_compression(xi: wp.vec3, vi: wp.vec3, wall_x: wp.array(dtype=wp.vec3), wall_start: wp.array(dtype=wp.int32),
-                     wall_end: wp.array(dtype=wp.int32), g: CellGrid, c: Constants) -> float:
-    """Σ_b m_b v_i · ∇W_ib over the wall samples within h (they are at rest)."""
-    ci = cell_of(xi, g)
-    total = float(0.0)
-    for dx in range(-CELL_REACH, CELL_REACH + 1):
-        for dy in range(-CELL_REACH, CELL_REACH + 1):
-            cx = ci[0] + dx
-            cy = ci[1] + dy
-            if cx >= 0 and cx < g.dims[0] and cy >= 0 and cy < g.dims[1]:
-                first = cell_index(wp.vec3i(cx, cy, wp.max(ci[2] - CELL_REACH, 0)), g)
-                last = cell_index(wp.vec3i(cx, cy, wp.min(ci[2] + CELL_REACH, g.dims[2] - 1)), g)
-                for b in range(wall_start[first], wall_end[last]):
-                    d = xi - wall_x[b]
-                    total += wp.dot(vi, grad_w_spiky(d, wp.length(d), c))
-    return c.boundary_mass * total
+def compression_pair(acc: RateSums, xi: wp.vec3, j: int, fluid: Points, c: Constants) -> RateSums:
+    """Adds (v_i − v_j) · ∇W_ij of fluid neighbour j (zero for j = i)."""
+    d = xi - fluid.x[j]
+    if wp.length(d) < c.h:  # beyond h (as grad_w_spiky tests it) a pair adds zero: no velocity read
+        acc.total += wp.dot(acc.vi - fluid.v[j], grad_w_spiky(d, wp.length(d), c))
+    return acc
 
 
-@wp.kernel
-def compute_density_rate_sorted(x: wp.array(dtype=wp.vec3), v: wp.array(dtype=wp.vec3),
-                                cell_start: wp.array(dtype=wp.int32), cell_end: wp.array(dtype=wp.int32),
-                                g: CellGrid, c: Constants, wall_x: wp.array(dtype=wp.vec3),
-                                wall_start: wp.array(dtype=wp.int32), wall_end: wp.array(dtype=wp.int32),
-                                rate: wp.array(dtype=float)):
-    i = wp.tid()
-    xi = x[i]
-    vi = v[i]
-    ci = cell_of(xi, g)
-    total = float(0.0)
-    for dx in range(-CELL_REACH, CELL_REACH + 1):
-        for dy in range(-CELL_REACH, CELL_REACH + 1):
-            cx = ci[0] + dx
-            cy = ci[1] + dy
-            if cx >= 0 and cx < g.dims[0] and cy >= 0 and cy < g.dims[1]:
-                first = cell_index(wp.vec3i(cx, cy, wp.max(ci[2] - CELL_REACH, 0)), g)
-                last = cell_index(wp.vec3i(cx, cy, wp.min(ci[2] + CELL_REACH, g.dims[2] - 1)), g)
-                for j in range(cell_start[first], cell_end[last]):
-                    d = xi - x[j]
-                    total += wp.dot(vi - v[j], grad_w_spiky(d, wp.length(d), c))  # zero for j = i
-    rate[i] = c.mass * total + wall_compression(xi, vi, wall_x, wall_start, wall_end, g, c)
+@wp.func
+def wall_compression_pair(acc: RateSums, xi: wp.vec3, b: int, samples: Points, c: Constants) -> RateSums:
+    """Adds v_i · ∇W_ib of wall sample b (at rest)."""
+    d = xi - samples.x[b]
+    acc.total += wp.dot(acc.vi, grad_w_spiky(d, wp.length(d), c))
+    return acc
 
 
-@wp.kernel
-def compute_density_rate_linked(x: wp.array(dtype=wp.vec3), v: wp.array(dtype=wp.vec3),
-                                head: wp.array(dtype=wp.int32), next_in_cell: wp.array(dtype=wp.int32),
-                                g: CellGrid, c: Constants, wall_x: wp.array(dtype=wp.vec3),
-                                wall_start: wp.array(dtype=wp.int32), wall_end: wp.array(dtype=wp.int32),
-                                rate: wp.array(dtype=float)):
-    i = wp.tid()
-    xi = x[i]
-    vi = v[i]
-    ci = cell_of(xi, g)
-    total = float(0.0)
-    for dx in range(-CELL_REACH, CELL_REACH + 1):
-        for dy in range(-CELL_REACH, CELL_REACH + 1):
-            for dz in range(-CELL_REACH, CELL_REACH + 1):
-                cj = wp.vec3i(ci[0] + dx, ci[1] + dy, ci[2] + dz)
-                if cj[0] >= 0 and cj[0] < g.dims[0] and cj[1] >= 0 and cj[1] < g.dims[1] and cj[2] >= 0 and cj[2] < g.dims[2]:
-                    j = head[cell_index(cj, g)]
-                    while j >= 0:
-                        d = xi - x[j]
-                        total += wp.dot(vi - v[j], grad_w_spiky(d, wp.length(d), c))
-                        j = next_in_cell[j]
-    rate[i] = c.mass * total + wall_compression(xi, vi, wall_x, wall_start, wall_end, g, c)
+@functools.cache
+def density_rate_kernel(method: str):
+    """dρ_i/dt = m Σ_j (v_i − v_j) · ∇W_ij + m_b Σ_b v_i · ∇W_ib, the fluid's neighbours found by `method`."""
+    fluid_sum = stencil_walk(compression_pair, method)
+    wall_sum = stencil_walk(wall_compression_pair, "sorted")
+
+    @wp.kernel
+    def compute_density_rate(x: wp.array(dtype=wp.vec3), v: wp.array(dtype=wp.vec3),
+                             first: wp.array(dtype=wp.int32), second: wp.array(dtype=wp.int32),
+                             g: CellGrid, c: Constants, wall_x: wp.array(dtype=wp.vec3),
+                             wall_start: wp.array(dtype=wp.int32), wall_end: wp.array(dtype=wp.int32),
+                             rate: wp.array(dtype=float)):
+        i = wp.tid()
+        xi = x[i]
+        fluid = points_of(x, v)
+        samples = points_of(wall_x)
+        own = RateSums()
+        own.vi = v[i]
+        own.total = 0.0
+        fluid_rate = fluid_sum(own, xi, fluid, first, second, g, c).total
+        own.total = 0.0
+        rate[i] = c.mass * fluid_rate + c.boundary_mass * wall_sum(own, xi, samples, wall_start, wall_end, g, c).total
+
+    return compute_density_rate
 
 
 @wp.kernel

@@ -28,7 +28,7 @@ class GradientCalibration:
         """Measure on positions `x`, for which `neighbors`' lists are current; `wall`: the WallSamples."""
         if not self.enabled or self.n == 0:
             return
-        kernel = gk.measure_trace_linked if neighbors.name == "linked" else gk.measure_trace_sorted
+        kernel = gk.trace_kernel(neighbors.name)
         wp.launch(kernel, dim=self.n, device=self.device,
                   inputs=[x, *neighbors.arrays(), cells, self.constants, *wall.ranges()], outputs=[self.trace])
         self.totals.zero_()

@@ -7,13 +7,15 @@ holds it up is off by as much: +3.6% against hydrostatic in the tank with the la
 as the mean of the trace over the particles whose kernel support is full (at a free surface the missing
 neighbours lower it), and one scalar for all keeps the pressure force antisymmetric: momentum is conserved.
 
-`measure_trace_*` walk the neighbours in the two forms of the fluid kernels (sph_kernels.py), then
-`sum_full_support_trace` and `calibrate_gradient` turn the per-particle traces into the scale, on the device.
+`trace_kernel(method)` walks the neighbours as the fluid kernels do (walks.py), then `sum_full_support_trace` and `calibrate_gradient` turn the per-particle traces into the scale, on the device.
 """
+
+import functools
 
 import warp as wp
 
-from .sph_kernels import CELL_REACH, CellGrid, Constants, cell_index, cell_of, w_density
+from .sph_kernels import CellGrid, Constants, w_density
+from .walks import Points, points_of, stencil_walk
 
 #: what a neighbour adds to a particle's support sums: W, the gradient trace (x_j − x_i) · ∇W, and ∇W (x, y, z)
 support_sums = wp.types.vector(length=5, dtype=float)
@@ -47,39 +49,8 @@ def support_pair(d: wp.vec3, c: Constants) -> support_sums:
 
 
 @wp.func
-def sorted_support_sums(xi: wp.vec3, points: wp.array(dtype=wp.vec3), start: wp.array(dtype=wp.int32),
-                        end: wp.array(dtype=wp.int32), g: CellGrid, c: Constants) -> support_sums:
-    """Σ `support_pair` over the points within h, sorted by the fluid's cells (the fluid or the wall samples)."""
-    ci = cell_of(xi, g)
-    total = support_sums()
-    for dx in range(-CELL_REACH, CELL_REACH + 1):
-        for dy in range(-CELL_REACH, CELL_REACH + 1):
-            cx = ci[0] + dx
-            cy = ci[1] + dy
-            if cx >= 0 and cx < g.dims[0] and cy >= 0 and cy < g.dims[1]:
-                first = cell_index(wp.vec3i(cx, cy, wp.max(ci[2] - CELL_REACH, 0)), g)
-                last = cell_index(wp.vec3i(cx, cy, wp.min(ci[2] + CELL_REACH, g.dims[2] - 1)), g)
-                for j in range(start[first], end[last]):
-                    total += support_pair(xi - points[j], c)
-    return total
-
-
-@wp.func
-def linked_support_sums(xi: wp.vec3, x: wp.array(dtype=wp.vec3), head: wp.array(dtype=wp.int32),
-                        next_in_cell: wp.array(dtype=wp.int32), g: CellGrid, c: Constants) -> support_sums:
-    """Σ `support_pair` over the fluid within h, walking the per-cell linked lists."""
-    ci = cell_of(xi, g)
-    total = support_sums()
-    for dx in range(-CELL_REACH, CELL_REACH + 1):
-        for dy in range(-CELL_REACH, CELL_REACH + 1):
-            for dz in range(-CELL_REACH, CELL_REACH + 1):
-                cj = wp.vec3i(ci[0] + dx, ci[1] + dy, ci[2] + dz)
-                if cj[0] >= 0 and cj[0] < g.dims[0] and cj[1] >= 0 and cj[1] < g.dims[1] and cj[2] >= 0 and cj[2] < g.dims[2]:
-                    j = head[cell_index(cj, g)]
-                    while j >= 0:
-                        total += support_pair(xi - x[j], c)
-                        j = next_in_cell[j]
-    return total
+def support_sums_pair(total: support_sums, xi: wp.vec3, j: int, points: Points, c: Constants) -> support_sums:
+    return total + support_pair(xi - points.x[j], c)
 
 
 @wp.func
@@ -96,28 +67,26 @@ def full_support_trace(sums: support_sums, c: Constants) -> float:
     return sums[1] / rho
 
 
-@wp.kernel
-def measure_trace_linked(x: wp.array(dtype=wp.vec3), head: wp.array(dtype=wp.int32),
-                         next_in_cell: wp.array(dtype=wp.int32), g: CellGrid, c: Constants,
-                         wall_x: wp.array(dtype=wp.vec3), wall_start: wp.array(dtype=wp.int32),
-                         wall_end: wp.array(dtype=wp.int32), trace: wp.array(dtype=float)):
-    i = wp.tid()
-    xi = x[i]
-    sums = c.mass * linked_support_sums(xi, x, head, next_in_cell, g, c) + \
-        c.boundary_mass * sorted_support_sums(xi, wall_x, wall_start, wall_end, g, c)
-    trace[i] = full_support_trace(sums, c)
+@functools.cache
+def trace_kernel(method: str):
+    """trace[i] = `full_support_trace` of particle i (−1 where its support is not full), the fluid's neighbours
+    found by `method`, the wall samples by their cells."""
+    fluid_sums = stencil_walk(support_sums_pair, method)
+    wall_sums = stencil_walk(support_sums_pair, "sorted")
 
+    @wp.kernel
+    def measure_trace(x: wp.array(dtype=wp.vec3), first: wp.array(dtype=wp.int32), second: wp.array(dtype=wp.int32),
+                      g: CellGrid, c: Constants, wall_x: wp.array(dtype=wp.vec3), wall_start: wp.array(dtype=wp.int32),
+                      wall_end: wp.array(dtype=wp.int32), trace: wp.array(dtype=float)):
+        i = wp.tid()
+        xi = x[i]
+        fluid = points_of(x)
+        samples = points_of(wall_x)
+        sums = c.mass * fluid_sums(support_sums(), xi, fluid, first, second, g, c) + \
+            c.boundary_mass * wall_sums(support_sums(), xi, samples, wall_start, wall_end, g, c)
+        trace[i] = full_support_trace(sums, c)
 
-@wp.kernel
-def measure_trace_sorted(x: wp.array(dtype=wp.vec3), cell_start: wp.array(dtype=wp.int32),
-                         cell_end: wp.array(dtype=wp.int32), g: CellGrid, c: Constants,
-                         wall_x: wp.array(dtype=wp.vec3), wall_start: wp.array(dtype=wp.int32),
-                         wall_end: wp.array(dtype=wp.int32), trace: wp.array(dtype=float)):
-    i = wp.tid()
-    xi = x[i]
-    sums = c.mass * sorted_support_sums(xi, x, cell_start, cell_end, g, c) + \
-        c.boundary_mass * sorted_support_sums(xi, wall_x, wall_start, wall_end, g, c)
-    trace[i] = full_support_trace(sums, c)
+    return measure_trace
 
 
 @wp.kernel

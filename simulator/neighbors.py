@@ -15,7 +15,7 @@ import math
 import numpy as np
 import warp as wp
 
-from .sph_kernels import CELL_REACH, CellGrid, cell_index, cell_of
+from .cells import CELL_REACH, CellGrid, cell_index, cell_of
 
 METHODS = ("sorted", "linked")
 
@@ -77,7 +77,7 @@ def make_cell_grid(lower, upper, h: float) -> CellGrid:
 
 
 class LinkedCells:
-    """Per-cell linked lists (the paper's). `arrays()` gives (head, next) for the *_linked SPH kernels."""
+    """Per-cell linked lists (the paper's). `arrays()` gives (head, next) for the kernels walks.py makes for "linked"."""
 
     name = "linked"
     reorders = False

@@ -269,8 +269,8 @@ class Observers:
         """Launch every section's sampling on the state (x, v, rho), for which `neighbors`' lists and the wall
         samples' densities are current. Each section's kernels skip steps it does not sample."""
         s = self.solver
-        dev, lists, linked = self.device, neighbors.arrays(), neighbors.name == "linked"
-        accumulate = ok.accumulate_fluid_sums_linked if linked else ok.accumulate_fluid_sums_sorted
+        dev, lists = self.device, neighbors.arrays()
+        accumulate = ok.fluid_sums_kernel(neighbors.name)
         for probe in self.probes:
             sums = [probe["sums"], probe["velocity_sums"]]
             wp.launch(accumulate, dim=(len(probe["position"]), ok.COLUMNS), device=dev,
@@ -288,7 +288,7 @@ class Observers:
                       outputs=[group["level"], group["surface"]])
         f = self.forces
         if f and s.wall.count:
-            kernel = ok.sample_wall_forces_linked if linked else ok.sample_wall_forces_sorted
+            kernel = ok.wall_forces_kernel(neighbors.name)
             wp.launch(kernel, dim=s.wall.count, device=dev,
                       inputs=[s.wall.x, s.wall.rho, x, v, rho, *lists, s.cells, s.constants, gradient_scale,
                               self.cell_mass, self.clock, f["every"]], outputs=[f["per_sample"]])

@@ -12,10 +12,12 @@ kernel W (support h). The denominator, the fluid's kernel sum, is about 1 inside
 free surface.
 """
 
+import functools
+
 import warp as wp
 
-from .sph_kernels import (CELL_REACH, CellGrid, Constants, cell_index, cell_of, pressure_of, w_density,
-                          wall_pair_push)
+from .sph_kernels import CELL_REACH, CellGrid, Constants, cell_of, pressure_of, w_density, wall_pair_push
+from .walks import Points, points_of, column_walk, stencil_walk
 
 #: a gauge's surface is where the fluid's kernel sum falls through this fraction of its bulk value 1: a
 #: half-space of fluid reads exactly ½ on its boundary
@@ -74,62 +76,56 @@ def store_probe(slot: int, p: int, total: wp.vec3, velocity_sum: wp.vec3, c: Con
 COLUMNS = (2 * CELL_REACH + 1) ** 2
 
 
+@wp.struct
+class ProbeSums:
+    """A point's sums over one column of its stencil: (Σ V W, Σ V W ρ, Σ V W p) and Σ V W v."""
+
+    cell_mass: float
+    total: wp.vec3
+    velocity: wp.vec3
+
+
 @wp.func
-def add_fluid_sums(p: int, xp: wp.vec3, j: int, x: wp.array(dtype=wp.vec3), v: wp.array(dtype=wp.vec3),
-                   rho: wp.array(dtype=float), c: Constants, cell_mass: float, sums: wp.array(dtype=wp.vec3),
-                   velocity_sums: wp.array(dtype=wp.vec3)):
-    w = shepard_weight(xp, x[j], rho[j], cell_mass, c)
+def probe_pair(acc: ProbeSums, xp: wp.vec3, j: int, fluid: Points, c: Constants) -> ProbeSums:
+    if wp.length_sq(xp - fluid.x[j]) >= c.h2:  # beyond h a pair adds zeros: read nothing more
+        return acc
+    w = shepard_weight(xp, fluid.x[j], fluid.rho[j], acc.cell_mass, c)
     if w > 0.0:
-        wp.atomic_add(sums, p, wp.vec3(w, w * rho[j], w * pressure_of(rho[j], c)))
-        if velocity_sums.shape[0] > 0:  # gauges pass none: a level reads the kernel sum only
-            wp.atomic_add(velocity_sums, p, w * v[j])
+        acc.total += wp.vec3(w, w * fluid.rho[j], w * pressure_of(fluid.rho[j], c))
+        acc.velocity += w * fluid.v[j]
+    return acc
 
 
-@wp.kernel
-def accumulate_fluid_sums_sorted(points: wp.array(dtype=wp.vec3), x: wp.array(dtype=wp.vec3),
-                                 v: wp.array(dtype=wp.vec3), rho: wp.array(dtype=float),
-                                 cell_start: wp.array(dtype=wp.int32), cell_end: wp.array(dtype=wp.int32),
-                                 g: CellGrid, c: Constants, cell_mass: float, clock: wp.array(dtype=wp.int32),
-                                 every: int, sums: wp.array(dtype=wp.vec3), velocity_sums: wp.array(dtype=wp.vec3)):
+@functools.cache
+def fluid_sums_kernel(method: str):
     """sums[p] += (Σ V W, Σ V W ρ, Σ V W p), velocity_sums[p] += Σ V W v (when it has entries: gauges pass none)
     over one cell column of point p's stencil, on the steps the section samples (dim: points × COLUMNS; the sums
-    start at 0, the reading kernel resets them)."""
-    p, column = wp.tid()
-    if sample_slot(clock, every) < 0:
-        return
-    xp = points[p]
-    ci = cell_of(xp, g)
-    cx = ci[0] + column / (2 * CELL_REACH + 1) - CELL_REACH
-    cy = ci[1] + column % (2 * CELL_REACH + 1) - CELL_REACH
-    if cx >= 0 and cx < g.dims[0] and cy >= 0 and cy < g.dims[1]:
-        first = cell_index(wp.vec3i(cx, cy, wp.max(ci[2] - CELL_REACH, 0)), g)
-        last = cell_index(wp.vec3i(cx, cy, wp.min(ci[2] + CELL_REACH, g.dims[2] - 1)), g)
-        for j in range(cell_start[first], cell_end[last]):
-            add_fluid_sums(p, xp, j, x, v, rho, c, cell_mass, sums, velocity_sums)
+    start at 0, the reading kernel resets them). The fluid's particles found by `method`."""
+    column_sums = column_walk(probe_pair, method)
 
+    @wp.kernel
+    def accumulate_fluid_sums(points: wp.array(dtype=wp.vec3), x: wp.array(dtype=wp.vec3),
+                              v: wp.array(dtype=wp.vec3), rho: wp.array(dtype=float),
+                              first: wp.array(dtype=wp.int32), second: wp.array(dtype=wp.int32),
+                              g: CellGrid, c: Constants, cell_mass: float, clock: wp.array(dtype=wp.int32),
+                              every: int, sums: wp.array(dtype=wp.vec3), velocity_sums: wp.array(dtype=wp.vec3)):
+        p, column = wp.tid()
+        if sample_slot(clock, every) < 0:
+            return
+        xp = points[p]
+        ci = cell_of(xp, g)
+        q = (xp - g.origin) * g.inv_size
+        fluid = points_of(x, v, rho)
+        acc = ProbeSums()
+        acc.cell_mass = cell_mass
+        acc = column_sums(acc, xp, q, ci, ci[0] + column / (2 * CELL_REACH + 1) - CELL_REACH,
+                          ci[1] + column % (2 * CELL_REACH + 1) - CELL_REACH, fluid, first, second, g, c)
+        if acc.total[0] > 0.0:  # one atomic a column, not one a neighbour
+            wp.atomic_add(sums, p, acc.total)
+            if velocity_sums.shape[0] > 0:
+                wp.atomic_add(velocity_sums, p, acc.velocity)
 
-@wp.kernel
-def accumulate_fluid_sums_linked(points: wp.array(dtype=wp.vec3), x: wp.array(dtype=wp.vec3),
-                                 v: wp.array(dtype=wp.vec3), rho: wp.array(dtype=float),
-                                 head: wp.array(dtype=wp.int32), next_in_cell: wp.array(dtype=wp.int32),
-                                 g: CellGrid, c: Constants, cell_mass: float, clock: wp.array(dtype=wp.int32),
-                                 every: int, sums: wp.array(dtype=wp.vec3), velocity_sums: wp.array(dtype=wp.vec3)):
-    """`accumulate_fluid_sums_sorted` over the paper's per-cell linked lists."""
-    p, column = wp.tid()
-    if sample_slot(clock, every) < 0:
-        return
-    xp = points[p]
-    ci = cell_of(xp, g)
-    cx = ci[0] + column / (2 * CELL_REACH + 1) - CELL_REACH
-    cy = ci[1] + column % (2 * CELL_REACH + 1) - CELL_REACH
-    if cx >= 0 and cx < g.dims[0] and cy >= 0 and cy < g.dims[1]:
-        for dz in range(-CELL_REACH, CELL_REACH + 1):
-            cz = ci[2] + dz
-            if cz >= 0 and cz < g.dims[2]:
-                j = head[cell_index(wp.vec3i(cx, cy, cz), g)]
-                while j >= 0:
-                    add_fluid_sums(p, xp, j, x, v, rho, c, cell_mass, sums, velocity_sums)
-                    j = next_in_cell[j]
+    return accumulate_fluid_sums
 
 
 @wp.kernel
@@ -138,7 +134,7 @@ def store_probes(sums: wp.array(dtype=wp.vec3), velocity_sums: wp.array(dtype=wp
                  velocity: wp.array2d(dtype=wp.vec3), density: wp.array2d(dtype=float),
                  kernel_sum: wp.array2d(dtype=float)):
     """Pressure [Pa], velocity [m/s], density [kg/m³] and the kernel sum at each probe point, into slot rows, from
-    the sums `accumulate_fluid_sums_*` left; the sums are reset for the next sample."""
+    the sums `fluid_sums_kernel` left; the sums are reset for the next sample."""
     p = wp.tid()
     slot = sample_slot(clock, every)
     if slot < 0:
@@ -156,7 +152,7 @@ def find_levels(sums: wp.array(dtype=wp.vec3), starts: wp.array(dtype=wp.vec3), 
     """Per gauge: the first point from its start where the kernel sum falls below SURFACE_KERNEL_SUM, linearly
     interpolated with the point before it. level: distance from the start [m]; 0 when the start is dry, the
     line's length when the whole line is wet. The first crossing, not the last: spray above the surface does
-    not lift the level. The sums `accumulate_fluid_sums_*` left along the line are reset for the next sample."""
+    not lift the level. The sums `fluid_sums_kernel` left along the line are reset for the next sample."""
     gauge = wp.tid()
     slot = sample_slot(clock, every)
     if slot < 0:
@@ -190,61 +186,48 @@ def wall_push_on(xj: wp.vec3, vj: wp.vec3, rhoj: float, xb: wp.vec3, rhob: float
     return p * (c.boundary_mass * scale / rhoj) + f * c.boundary_mass
 
 
-@wp.kernel
-def sample_wall_forces_sorted(wall_x: wp.array(dtype=wp.vec3), wall_rho: wp.array(dtype=float),
-                              x: wp.array(dtype=wp.vec3), v: wp.array(dtype=wp.vec3), rho: wp.array(dtype=float),
-                              cell_start: wp.array(dtype=wp.int32), cell_end: wp.array(dtype=wp.int32), g: CellGrid,
-                              c: Constants, pressure_scale: wp.array(dtype=float), cell_mass: float,
-                              clock: wp.array(dtype=wp.int32), every: int, force: wp.array(dtype=wp.vec3)):
-    """Force of the fluid on each wall sample [N]: −Σ_i ρ0 s³ a_ib, the reverse of the push the step gives the
-    fluid, with the mass of the water a particle stands for (its lattice cell). Why not the particle mass m: m is
-    calibrated so that the kernel sum reads ρ0 (m ≈ 0.81 ρ0 s³ at h = 2s) while the pressure gradient is corrected
-    so that a = −∇p / ρ (gradient_kernels.py); the forces m a would then be 0.81 of the water's, and a tank at rest
-    would press on its walls with 0.81 of its water's weight. With ρ0 s³ it presses with the weight (tests)."""
-    b = wp.tid()
-    if sample_slot(clock, every) < 0:
-        return
-    xb = wall_x[b]
-    rhob = wall_rho[b]
-    scale = pressure_scale[0]
-    ci = cell_of(xb, g)
-    a = wp.vec3(0.0)
-    for dx in range(-CELL_REACH, CELL_REACH + 1):
-        for dy in range(-CELL_REACH, CELL_REACH + 1):
-            cx = ci[0] + dx
-            cy = ci[1] + dy
-            if cx >= 0 and cx < g.dims[0] and cy >= 0 and cy < g.dims[1]:
-                first = cell_index(wp.vec3i(cx, cy, wp.max(ci[2] - CELL_REACH, 0)), g)
-                last = cell_index(wp.vec3i(cx, cy, wp.min(ci[2] + CELL_REACH, g.dims[2] - 1)), g)
-                for j in range(cell_start[first], cell_end[last]):
-                    a += wall_push_on(x[j], v[j], rho[j], xb, rhob, c, scale)
-    force[b] = -cell_mass * a
+@wp.struct
+class PushSums:
+    """A wall sample's density, the gradient correction, and the fluid's accelerations from it so far."""
+
+    rhob: float
+    scale: float
+    a: wp.vec3
 
 
-@wp.kernel
-def sample_wall_forces_linked(wall_x: wp.array(dtype=wp.vec3), wall_rho: wp.array(dtype=float),
-                              x: wp.array(dtype=wp.vec3), v: wp.array(dtype=wp.vec3), rho: wp.array(dtype=float),
-                              head: wp.array(dtype=wp.int32), next_in_cell: wp.array(dtype=wp.int32), g: CellGrid,
-                              c: Constants, pressure_scale: wp.array(dtype=float), cell_mass: float,
-                              clock: wp.array(dtype=wp.int32), every: int, force: wp.array(dtype=wp.vec3)):
-    b = wp.tid()
-    if sample_slot(clock, every) < 0:
-        return
-    xb = wall_x[b]
-    rhob = wall_rho[b]
-    scale = pressure_scale[0]
-    ci = cell_of(xb, g)
-    a = wp.vec3(0.0)
-    for dx in range(-CELL_REACH, CELL_REACH + 1):
-        for dy in range(-CELL_REACH, CELL_REACH + 1):
-            for dz in range(-CELL_REACH, CELL_REACH + 1):
-                cj = wp.vec3i(ci[0] + dx, ci[1] + dy, ci[2] + dz)
-                if cj[0] >= 0 and cj[0] < g.dims[0] and cj[1] >= 0 and cj[1] < g.dims[1] and cj[2] >= 0 and cj[2] < g.dims[2]:
-                    j = head[cell_index(cj, g)]
-                    while j >= 0:
-                        a += wall_push_on(x[j], v[j], rho[j], xb, rhob, c, scale)
-                        j = next_in_cell[j]
-    force[b] = -cell_mass * a
+@wp.func
+def push_pair(acc: PushSums, xb: wp.vec3, j: int, fluid: Points, c: Constants) -> PushSums:
+    if wp.length(fluid.x[j] - xb) < c.h:  # beyond h a pair adds zeros: read nothing more
+        acc.a += wall_push_on(fluid.x[j], fluid.v[j], fluid.rho[j], xb, acc.rhob, c, acc.scale)
+    return acc
+
+
+@functools.cache
+def wall_forces_kernel(method: str):
+    """The kernel of the force of the fluid on each wall sample [N]: −Σ_i ρ0 s³ a_ib, the reverse of the push the
+    step gives the fluid, with the mass of the water a particle stands for (its lattice cell). Why not the particle
+    mass m: m is calibrated so that the kernel sum reads ρ0 (m ≈ 0.81 ρ0 s³ at h = 2s) while the pressure gradient
+    is corrected so that a = −∇p / ρ (gradient_kernels.py); the forces m a would then be 0.81 of the water's, and a
+    tank at rest would press on its walls with 0.81 of its water's weight. With ρ0 s³ it presses with the weight
+    (tests). The fluid's particles found by `method`."""
+    fluid_sums = stencil_walk(push_pair, method)
+
+    @wp.kernel
+    def sample_wall_forces(wall_x: wp.array(dtype=wp.vec3), wall_rho: wp.array(dtype=float),
+                           x: wp.array(dtype=wp.vec3), v: wp.array(dtype=wp.vec3), rho: wp.array(dtype=float),
+                           first: wp.array(dtype=wp.int32), second: wp.array(dtype=wp.int32), g: CellGrid,
+                           c: Constants, pressure_scale: wp.array(dtype=float), cell_mass: float,
+                           clock: wp.array(dtype=wp.int32), every: int, force: wp.array(dtype=wp.vec3)):
+        b = wp.tid()
+        if sample_slot(clock, every) < 0:
+            return
+        fluid = points_of(x, v, rho)
+        acc = PushSums()
+        acc.rhob = wall_rho[b]
+        acc.scale = pressure_scale[0]
+        force[b] = -cell_mass * fluid_sums(acc, wall_x[b], fluid, first, second, g, c).a
+
+    return sample_wall_forces
 
 
 @wp.kernel

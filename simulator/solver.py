@@ -159,8 +159,7 @@ class Solver:
         if self.continuity:
             self.rho = self.rho_buf[a]
         else:
-            density = sk.compute_density_linked if self.neighbors.name == "linked" else sk.compute_density_sorted
-            wp.launch(density, dim=self.n, device=self.device,
+            wp.launch(sk.density_kernel(self.neighbors.name), dim=self.n, device=self.device,
                       inputs=[self.x[a], *lists, self.cells, self.constants, *self.wall.ranges()], outputs=[self.rho])
         self.wall.update(self.x[a], self.neighbors)
         self.listed = a  # the buffer the neighbour lists were built for
@@ -185,8 +184,7 @@ class Solver:
         if self.observers is not None:  # the state this step starts from, its lists and densities fresh
             self.observers.sample(self.x[a], self.v[a], self.rho, self.neighbors, self.gradient.scale)
         lists = self.neighbors.arrays()
-        accel = sk.compute_acceleration_linked if self.neighbors.name == "linked" else sk.compute_acceleration_sorted
-        wp.launch(accel, dim=n, device=dev, inputs=[self.x[a], self.v[a], self.rho, *lists, g, c,
+        wp.launch(sk.acceleration_kernel(self.neighbors.name), dim=n, device=dev, inputs=[self.x[a], self.v[a], self.rho, *lists, g, c,
                                                     *self.wall.with_density(), self.gradient.scale],
                   outputs=[self.acc, self.diffusion, self.shift])
         wp.launch(sk.kick_drift, dim=n, device=dev, inputs=[self.x[a], self.v[a], self.acc, dt, self.shift, c],
@@ -198,8 +196,7 @@ class Solver:
             wp.launch(ck.point_sample_collide, dim=n, device=dev, inputs=[self.x[b], self.x[a], self.v[b], self.field],
                       outputs=[self.contacts])
         if self.continuity:  # with the velocities after the kick (continuity_kernels.py says why)
-            rate = dk.compute_density_rate_linked if self.neighbors.name == "linked" else dk.compute_density_rate_sorted
-            wp.launch(rate, dim=n, device=dev, inputs=[self.x[a], self.v[b], *lists, g, c, *self.wall.ranges()],
+            wp.launch(dk.density_rate_kernel(self.neighbors.name), dim=n, device=dev, inputs=[self.x[a], self.v[b], *lists, g, c, *self.wall.ranges()],
                       outputs=[self.rate])
             wp.launch(dk.integrate_density, dim=n, device=dev, inputs=[self.rho_buf[a], self.rate, self.diffusion, dt],
                       outputs=[self.rho_buf[b]])

@@ -10,22 +10,19 @@
 
 Walls (both formulations): the solid voxels within h of a free voxel are boundary samples at rest with their own
 density and pressure (wall_kernels.py, wall.py); a particle's density includes them, and they push it with the
-same pressure and artificial viscosity terms as a fluid neighbour at rest (`wall_acceleration`).
+same pressure and artificial viscosity terms as a fluid neighbour at rest (`wall_push_pair`).
 
-Smoothing functions are named w_* / grad_w_* / lap_w_*; Warp kernels by verbs. Every kernel that visits
-neighbours exists in two forms that share the pair functions: `*_linked` walks the paper's per-cell linked lists,
-`*_sorted` walks cell ranges of particles sorted by cell. The few lines that pick a cell's range or list head
-are written out in each kernel (here, continuity_kernels.py, gradient_kernels.py) on purpose: shared `wp.func`
-helpers for them made every step slower on an H100 (1.0–2.4% sorted, 0.4–1.6% linked, at 65k and 1M particles;
-benchmarks/results/neighbor-loop-helper-cuda.json).
+Smoothing functions are named w_* / grad_w_* / lap_w_*; Warp kernels by verbs. Each pair interaction is written
+once, as a `*_pair` function, and the kernels that visit neighbours are made from it for either neighbour method
+(walks.py; `density_kernel(method)`, `acceleration_kernel(method)`).
 """
+
+import functools
 
 import warp as wp
 
-#: cells per support radius h: cells of h/2 and a 5 × 5 × 5 stencil test 2.2× fewer candidate pairs than cells
-#: of h and 3 × 3 × 3 (15.6 h³ of space searched instead of 27 h³, for a ball of 4.2 h³)
-CELL_REACH = wp.constant(2)
-
+from .cells import CELL_REACH, CellGrid, cell_index, cell_of  # noqa: F401  (the kernels' grid, re-exported)
+from .walks import Points, points_of, stencil_walk
 
 @wp.struct
 class Constants:
@@ -61,15 +58,6 @@ class Constants:
     hydrostatic: float
     shifting: float
     surface_divergence: float
-
-
-@wp.struct
-class CellGrid:
-    """Uniform cells of edge h / CELL_REACH [m] from `origin`; `dims` cells per axis."""
-
-    origin: wp.vec3
-    inv_size: float
-    dims: wp.vec3i
 
 
 @wp.func
@@ -112,18 +100,6 @@ def lap_w_viscosity(r: float, c: Constants) -> float:
     if r >= c.h:
         return 0.0
     return c.visc * (c.h - r)
-
-
-@wp.func
-def cell_of(x: wp.vec3, g: CellGrid) -> wp.vec3i:
-    q = (x - g.origin) * g.inv_size
-    return wp.vec3i(wp.clamp(int(wp.floor(q[0])), 0, g.dims[0] - 1), wp.clamp(int(wp.floor(q[1])), 0, g.dims[1] - 1),
-                    wp.clamp(int(wp.floor(q[2])), 0, g.dims[2] - 1))
-
-
-@wp.func
-def cell_index(c: wp.vec3i, g: CellGrid) -> int:
-    return (c[0] * g.dims[1] + c[1]) * g.dims[2] + c[2]
 
 
 @wp.func
@@ -180,31 +156,32 @@ def density_diffusion_pair(d: wp.vec3, r: float, grad: wp.vec3, rhoi: float, rho
 
 
 @wp.func
-def sorted_density_sum(xi: wp.vec3, points: wp.array(dtype=wp.vec3), start: wp.array(dtype=wp.int32),
-                       end: wp.array(dtype=wp.int32), g: CellGrid, c: Constants) -> float:
-    """Σ W(|x_i − x_j|) over the points within h, `points` sorted by the fluid's cells with their ranges in
-    start/end: the fluid itself (`compute_density_sorted`), or the wall samples, for fluid and samples alike."""
-    ci = cell_of(xi, g)
-    total = float(0.0)
-    for dx in range(-CELL_REACH, CELL_REACH + 1):
-        for dy in range(-CELL_REACH, CELL_REACH + 1):
-            # cells along z are adjacent in memory: one contiguous run of points for the 2 CELL_REACH + 1 of them
-            cx = ci[0] + dx
-            cy = ci[1] + dy
-            if cx >= 0 and cx < g.dims[0] and cy >= 0 and cy < g.dims[1]:
-                first = cell_index(wp.vec3i(cx, cy, wp.max(ci[2] - CELL_REACH, 0)), g)
-                last = cell_index(wp.vec3i(cx, cy, wp.min(ci[2] + CELL_REACH, g.dims[2] - 1)), g)
-                for j in range(start[first], end[last]):
-                    total += w_density(wp.length_sq(xi - points[j]), c)
-    return total
+def density_pair(total: float, xi: wp.vec3, j: int, points: Points, c: Constants) -> float:
+    """Adds W(|x_i − x_j|) (the density kernel): the fluid's sum for a particle or a wall sample, and the wall
+    samples' for a particle (the neighbours a particle at a wall lacks: the paper has none, and without them wall
+    particles are underdense, carry no pressure, and the fluid sinks into the wall)."""
+    return total + w_density(wp.length_sq(xi - points.x[j]), c)
 
 
-@wp.func
-def wall_density(xi: wp.vec3, wall_x: wp.array(dtype=wp.vec3), wall_start: wp.array(dtype=wp.int32),
-                 wall_end: wp.array(dtype=wp.int32), g: CellGrid, c: Constants) -> float:
-    """Σ_b m_b W(|x_i − x_b|) over the wall samples within h: the neighbours a particle at a wall lacks (the paper
-    has none; without them wall particles are underdense, carry no pressure, and the fluid sinks into the wall)."""
-    return c.boundary_mass * sorted_density_sum(xi, wall_x, wall_start, wall_end, g, c)
+@functools.cache
+def density_kernel(method: str):
+    """ρ_i = m Σ_j W_ij + m_b Σ_b W_ib, the fluid's neighbours found by `method`, the wall samples by their cells."""
+    fluid_sum = stencil_walk(density_pair, method)
+    wall_sum = stencil_walk(density_pair, "sorted")
+
+    @wp.kernel
+    def compute_density(x: wp.array(dtype=wp.vec3), first: wp.array(dtype=wp.int32),
+                        second: wp.array(dtype=wp.int32), g: CellGrid, c: Constants,
+                        wall_x: wp.array(dtype=wp.vec3), wall_start: wp.array(dtype=wp.int32),
+                        wall_end: wp.array(dtype=wp.int32), rho: wp.array(dtype=float)):
+        i = wp.tid()
+        xi = x[i]
+        fluid = points_of(x)
+        samples = points_of(wall_x)
+        rho[i] = c.mass * fluid_sum(float(0.0), xi, fluid, first, second, g, c) + \
+            c.boundary_mass * wall_sum(float(0.0), xi, samples, wall_start, wall_end, g, c)
+
+    return compute_density
 
 
 @wp.func
@@ -212,7 +189,7 @@ def wall_pair_push(xi: wp.vec3, vi: wp.vec3, pi: float, rhoi: float, xb: wp.vec3
     """The push of the wall sample b at rest on fluid particle i, as two terms of its acceleration
     a_ib = pressure · m_b scale / ρ_i + friction · m_b [m/s²]: the pressure term ∇W (−ρ_i (p_i/ρ_i² + p_b/ρ_b²))
     and Monaghan's artificial viscosity against a neighbour at rest. Written once for both sides: the fluid's
-    acceleration (`wall_acceleration`) and the force of the fluid on the wall (observe_kernels.py). Two terms, not
+    acceleration (`wall_push_pair`) and the force of the fluid on the wall (observe_kernels.py). Two terms, not
     their sum, so that the fluid's sum over samples scales each once, as it always has (same rounding); and ∇W_ib
     (particle shifting sums it)."""
     d = xi - xb
@@ -227,94 +204,81 @@ def wall_pair_push(xi: wp.vec3, vi: wp.vec3, pi: float, rhoi: float, xb: wp.vec3
     return pressure, friction, grad
 
 
-@wp.func
-def wall_acceleration(xi: wp.vec3, vi: wp.vec3, pi: float, rhoi: float, wall_x: wp.array(dtype=wp.vec3),
-                      wall_rho: wp.array(dtype=float), wall_start: wp.array(dtype=wp.int32),
-                      wall_end: wp.array(dtype=wp.int32), g: CellGrid, c: Constants, scale: float):
-    """The push of the wall samples within h (`wall_pair_push`), −m_b (p_i/ρ_i² + p_b/ρ_b²) ∇W(x_i − x_b) and
-    the artificial viscosity, each sample at rest with its own density ρ_b (its solid neighbours and the fluid
-    near it, wall_kernels.py) and pressure p_b; with particle shifting on (c.shifting > 0) also the samples'
-    shares of ∇C and ∇·r, Σ V_b ∇W_ib and Σ V_b (x_b − x_i) · ∇W_ib (V_b = m_b / ρ0; `shift_direction`), from
-    the same loop. Returns (acceleration, those two).
+@wp.struct
+class ForceSums:
+    """What particle i carries through its walk over the fluid: its own state and the sums of `fluid_force_pair`
+    (force density over m, δ-SPH's rate, particle shifting's Σ ∇W_ij and Σ (x_j − x_i) · ∇W_ij)."""
 
-    Why this form: it is −∂/∂x_i of the total compression energy Σ m e(ρ) of fluid *and* samples (the p_i term
-    from the sample in ρ_i, the p_b term from the particle in ρ_b), so the wall does no net work and the consistent
-    scheme still conserves energy; and p_b follows the fluid next to it, so the push is close to a mirror's
-    2 p/ρ² ∇W.
+    i: int
+    vi: wp.vec3
+    pi: float
+    rhoi: float
+    scale: float
+    force: wp.vec3
+    diffused: float
+    crowding: wp.vec3
+    divergence: float
+
+
+@wp.func
+def fluid_force_pair(acc: ForceSums, xi: wp.vec3, j: int, fluid: Points, c: Constants) -> ForceSums:
+    """`pair_force` of fluid neighbour j added to i's sums; particle shifting's two sums when it is on."""
+    # beyond h a pair adds zeros: read nothing more (r < h as the kernels test it, so that no sum changes)
+    if j != acc.i and wp.length(xi - fluid.x[j]) < c.h:
+        f, diffusion_ij, grad = pair_force(xi, acc.vi, acc.pi, acc.rhoi, fluid.x[j], fluid.v[j], fluid.rho[j], c,
+                                           acc.scale)
+        acc.force += f
+        acc.diffused += diffusion_ij
+        if c.shifting > 0.0:
+            acc.crowding += grad
+            acc.divergence -= wp.dot(xi - fluid.x[j], grad)
+    return acc
+
+
+@wp.struct
+class WallSums:
+    """What particle i carries through its walk over the wall samples: its own state and the sums of
+    `wall_push_pair` (pressure and friction terms, shifting's two sums)."""
+
+    vi: wp.vec3
+    pi: float
+    rhoi: float
+    pressure: wp.vec3
+    viscous: wp.vec3
+    crowding: wp.vec3
+    divergence: float
+
+
+@wp.func
+def wall_push_pair(acc: WallSums, xi: wp.vec3, b: int, samples: Points, c: Constants) -> WallSums:
+    """The push of wall sample b (`wall_pair_push`), −m_b (p_i/ρ_i² + p_b/ρ_b²) ∇W(x_i − x_b) and the artificial
+    viscosity, the sample at rest with its own density ρ_b (its solid neighbours and the fluid near it,
+    wall_kernels.py) and pressure p_b; with particle shifting on (c.shifting > 0) also the sample's shares of ∇C
+    and ∇·r (`shift_direction`), from the same loop.
+
+    Why this form: summed, it is −∂/∂x_i of the total compression energy Σ m e(ρ) of fluid *and* samples (the p_i
+    term from the sample in ρ_i, the p_b term from the particle in ρ_b), so the wall does no net work and the
+    consistent scheme still conserves energy; and p_b follows the fluid next to it, so the push is close to a
+    mirror's 2 p/ρ² ∇W.
     With the p_i term alone (samples without a pressure) the push is half that, and wall particles compress
     until it balances: ~20% overpressure within 2h of a wall and a sinking free surface (benchmarks/validate.py).
     The artificial viscosity only takes energy out; it is the wall's friction (without it nothing slows a flow
     along a wall that the pressure keeps off the wall, and the dam break's surge front runs further ahead)."""
-    ci = cell_of(xi, g)
-    pressure = wp.vec3(0.0)
-    viscous = wp.vec3(0.0)
-    crowding = wp.vec3(0.0)
-    divergence = float(0.0)
-    for dx in range(-CELL_REACH, CELL_REACH + 1):
-        for dy in range(-CELL_REACH, CELL_REACH + 1):
-            cx = ci[0] + dx
-            cy = ci[1] + dy
-            if cx >= 0 and cx < g.dims[0] and cy >= 0 and cy < g.dims[1]:
-                first = cell_index(wp.vec3i(cx, cy, wp.max(ci[2] - CELL_REACH, 0)), g)
-                last = cell_index(wp.vec3i(cx, cy, wp.min(ci[2] + CELL_REACH, g.dims[2] - 1)), g)
-                for b in range(wall_start[first], wall_end[last]):
-                    p, f, grad = wall_pair_push(xi, vi, pi, rhoi, wall_x[b], wall_rho[b], c)
-                    pressure += p
-                    viscous += f
-                    if c.shifting > 0.0:
-                        crowding += grad
-                        divergence -= wp.dot(xi - wall_x[b], grad)
-    wall_volume = c.boundary_mass / c.rest_density
-    return (pressure * (c.boundary_mass * scale / rhoi) + viscous * c.boundary_mass, crowding * wall_volume,
-            divergence * wall_volume)
-
-
-@wp.func
-def linked_density_sum(xi: wp.vec3, x: wp.array(dtype=wp.vec3), head: wp.array(dtype=wp.int32),
-                       next_in_cell: wp.array(dtype=wp.int32), g: CellGrid, c: Constants) -> float:
-    """Σ W(|x_i − x_j|) over the fluid within h, walking the paper's per-cell linked lists (for a fluid particle
-    or a wall sample; points outside the domain fall in its edge cells, still within the stencil's reach)."""
-    ci = cell_of(xi, g)
-    total = float(0.0)
-    for dx in range(-CELL_REACH, CELL_REACH + 1):
-        for dy in range(-CELL_REACH, CELL_REACH + 1):
-            for dz in range(-CELL_REACH, CELL_REACH + 1):
-                cj = wp.vec3i(ci[0] + dx, ci[1] + dy, ci[2] + dz)
-                if cj[0] >= 0 and cj[0] < g.dims[0] and cj[1] >= 0 and cj[1] < g.dims[1] and cj[2] >= 0 and cj[2] < g.dims[2]:
-                    j = head[cell_index(cj, g)]
-                    while j >= 0:
-                        total += w_density(wp.length_sq(xi - x[j]), c)
-                        j = next_in_cell[j]
-    return total
-
-
-@wp.kernel
-def compute_density_linked(x: wp.array(dtype=wp.vec3), head: wp.array(dtype=wp.int32),
-                           next_in_cell: wp.array(dtype=wp.int32), g: CellGrid, c: Constants,
-                           wall_x: wp.array(dtype=wp.vec3), wall_start: wp.array(dtype=wp.int32),
-                           wall_end: wp.array(dtype=wp.int32), rho: wp.array(dtype=float)):
-    i = wp.tid()
-    xi = x[i]
-    rho[i] = c.mass * linked_density_sum(xi, x, head, next_in_cell, g, c) + \
-        wall_density(xi, wall_x, wall_start, wall_end, g, c)
-
-
-@wp.kernel
-def compute_density_sorted(x: wp.array(dtype=wp.vec3), cell_start: wp.array(dtype=wp.int32),
-                           cell_end: wp.array(dtype=wp.int32), g: CellGrid, c: Constants,
-                           wall_x: wp.array(dtype=wp.vec3), wall_start: wp.array(dtype=wp.int32),
-                           wall_end: wp.array(dtype=wp.int32), rho: wp.array(dtype=float)):
-    i = wp.tid()
-    xi = x[i]
-    rho[i] = c.mass * sorted_density_sum(xi, x, cell_start, cell_end, g, c) + \
-        wall_density(xi, wall_x, wall_start, wall_end, g, c)
+    if wp.length(xi - samples.x[b]) < c.h:  # beyond h a pair adds zeros: read nothing more
+        p, f, grad = wall_pair_push(xi, acc.vi, acc.pi, acc.rhoi, samples.x[b], samples.rho[b], c)
+        acc.pressure += p
+        acc.viscous += f
+        if c.shifting > 0.0:
+            acc.crowding += grad
+            acc.divergence -= wp.dot(xi - samples.x[b], grad)
+    return acc
 
 
 @wp.func
 def shift_direction(crowding: wp.vec3, divergence: float, wall_crowding: wp.vec3, wall_divergence: float,
                     c: Constants, scale: float) -> wp.vec3:
     """Particle shifting's ∇C_i = Σ_j V_j ∇W_ij over the fluid (`crowding`, Σ ∇W_ij, V = m / ρ0) and the wall
-    samples (`wall_crowding`, already times their volumes: `wall_acceleration`), or 0 at a free surface: where
+    samples (`wall_crowding`, already times their volumes: `acceleration_kernel`), or 0 at a free surface: where
     ∇·r = Σ V (x_j − x_i) · ∇W, times the lattice correction, falls below c.surface_divergence (3 in a full
     neighbourhood), shifting along ∇C would pull the surface's particles outwards into the gap (Lind et al. 2012;
     DualSPHysics' free-surface threshold). kick_drift moves the particle by −A (h/2) |v| dt ∇C."""
@@ -324,89 +288,48 @@ def shift_direction(crowding: wp.vec3, divergence: float, wall_crowding: wp.vec3
     return crowding * volume + wall_crowding
 
 
-@wp.kernel
-def compute_acceleration_linked(x: wp.array(dtype=wp.vec3), v: wp.array(dtype=wp.vec3), rho: wp.array(dtype=float),
-                                head: wp.array(dtype=wp.int32), next_in_cell: wp.array(dtype=wp.int32), g: CellGrid,
-                                c: Constants, wall_x: wp.array(dtype=wp.vec3), wall_rho: wp.array(dtype=float),
-                                wall_start: wp.array(dtype=wp.int32), wall_end: wp.array(dtype=wp.int32),
-                                pressure_scale: wp.array(dtype=float), a: wp.array(dtype=wp.vec3),
-                                diffusion: wp.array(dtype=float), shift: wp.array(dtype=wp.vec3)):
-    """Eq. 2 with the sign note: a = g + (F_pressure + F_viscosity) / ρ; and δ-SPH's density rate into
-    `diffusion` when c.diffusion > 0 (the same neighbours, positions and densities), and particle shifting's
-    direction into `shift` when c.shifting > 0 (`shift_direction`)."""
-    i = wp.tid()
-    xi = x[i]
-    vi = v[i]
-    pi = pressure_of(rho[i], c)
-    scale = pressure_scale[0]  # the gradient correction, measured on the device (gradient_kernels.py)
-    ci = cell_of(xi, g)
-    force = wp.vec3(0.0)
-    diffused = float(0.0)
-    crowding = wp.vec3(0.0)  # Σ ∇W_ij: particle shifting's concentration gradient, over V = m / ρ0
-    divergence = float(0.0)  # Σ (x_j − x_i) · ∇W_ij: ∇·r over V, 3 / scale in a full neighbourhood
-    for dx in range(-CELL_REACH, CELL_REACH + 1):
-        for dy in range(-CELL_REACH, CELL_REACH + 1):
-            for dz in range(-CELL_REACH, CELL_REACH + 1):
-                cj = wp.vec3i(ci[0] + dx, ci[1] + dy, ci[2] + dz)
-                if cj[0] >= 0 and cj[0] < g.dims[0] and cj[1] >= 0 and cj[1] < g.dims[1] and cj[2] >= 0 and cj[2] < g.dims[2]:
-                    j = head[cell_index(cj, g)]
-                    while j >= 0:
-                        if j != i:
-                            f, diffusion_ij, grad = pair_force(xi, vi, pi, rho[i], x[j], v[j], rho[j], c, scale)
-                            force += f
-                            diffused += diffusion_ij
-                            if c.shifting > 0.0:
-                                crowding += grad
-                                divergence -= wp.dot(xi - x[j], grad)
-                        j = next_in_cell[j]
-    wall_a, wall_crowding, wall_divergence = wall_acceleration(xi, vi, pi, rho[i], wall_x, wall_rho, wall_start,
-                                                               wall_end, g, c, scale)
-    a[i] = c.gravity + force * (c.mass / rho[i]) + wall_a
-    if c.diffusion > 0.0:
-        diffusion[i] = diffused
-    if c.shifting > 0.0:
-        shift[i] = shift_direction(crowding, divergence, wall_crowding, wall_divergence, c, scale)
+@functools.cache
+def acceleration_kernel(method: str):
+    """Eq. 2 with the sign note: a = g + (F_pressure + F_viscosity) / ρ + the walls' push; and δ-SPH's density
+    rate into `diffusion` when c.diffusion > 0 (the same neighbours, positions and densities), and particle
+    shifting's direction into `shift` when c.shifting > 0 (`shift_direction`). The fluid's neighbours found by
+    `method`, the wall samples by their cells."""
+    fluid_sums = stencil_walk(fluid_force_pair, method)
+    wall_sums = stencil_walk(wall_push_pair, "sorted")
 
+    @wp.kernel
+    def compute_acceleration(x: wp.array(dtype=wp.vec3), v: wp.array(dtype=wp.vec3), rho: wp.array(dtype=float),
+                             first: wp.array(dtype=wp.int32), second: wp.array(dtype=wp.int32), g: CellGrid,
+                             c: Constants, wall_x: wp.array(dtype=wp.vec3), wall_rho: wp.array(dtype=float),
+                             wall_start: wp.array(dtype=wp.int32), wall_end: wp.array(dtype=wp.int32),
+                             pressure_scale: wp.array(dtype=float), a: wp.array(dtype=wp.vec3),
+                             diffusion: wp.array(dtype=float), shift: wp.array(dtype=wp.vec3)):
+        i = wp.tid()
+        xi = x[i]
+        fluid = points_of(x, v, rho)
+        own = ForceSums()
+        own.i = i
+        own.vi = v[i]
+        own.pi = pressure_of(rho[i], c)
+        own.rhoi = rho[i]
+        own.scale = pressure_scale[0]  # the gradient correction, measured on the device (gradient_kernels.py)
+        own = fluid_sums(own, xi, fluid, first, second, g, c)
+        samples = points_of(wall_x, wall_rho)
+        wall = WallSums()
+        wall.vi = own.vi
+        wall.pi = own.pi
+        wall.rhoi = own.rhoi
+        wall = wall_sums(wall, xi, samples, wall_start, wall_end, g, c)
+        wall_volume = c.boundary_mass / c.rest_density
+        wall_a = wall.pressure * (c.boundary_mass * own.scale / own.rhoi) + wall.viscous * c.boundary_mass
+        a[i] = c.gravity + own.force * (c.mass / own.rhoi) + wall_a
+        if c.diffusion > 0.0:
+            diffusion[i] = own.diffused
+        if c.shifting > 0.0:
+            shift[i] = shift_direction(own.crowding, own.divergence, wall.crowding * wall_volume,
+                                       wall.divergence * wall_volume, c, own.scale)
 
-@wp.kernel
-def compute_acceleration_sorted(x: wp.array(dtype=wp.vec3), v: wp.array(dtype=wp.vec3), rho: wp.array(dtype=float),
-                                cell_start: wp.array(dtype=wp.int32), cell_end: wp.array(dtype=wp.int32), g: CellGrid,
-                                c: Constants, wall_x: wp.array(dtype=wp.vec3), wall_rho: wp.array(dtype=float),
-                                wall_start: wp.array(dtype=wp.int32), wall_end: wp.array(dtype=wp.int32),
-                                pressure_scale: wp.array(dtype=float), a: wp.array(dtype=wp.vec3),
-                                diffusion: wp.array(dtype=float), shift: wp.array(dtype=wp.vec3)):
-    i = wp.tid()
-    xi = x[i]
-    vi = v[i]
-    pi = pressure_of(rho[i], c)
-    scale = pressure_scale[0]  # the gradient correction, measured on the device (gradient_kernels.py)
-    ci = cell_of(xi, g)
-    force = wp.vec3(0.0)
-    diffused = float(0.0)
-    crowding = wp.vec3(0.0)  # Σ ∇W_ij: particle shifting's concentration gradient, over V = m / ρ0
-    divergence = float(0.0)  # Σ (x_j − x_i) · ∇W_ij: ∇·r over V, 3 / scale in a full neighbourhood
-    for dx in range(-CELL_REACH, CELL_REACH + 1):
-        for dy in range(-CELL_REACH, CELL_REACH + 1):
-            cx = ci[0] + dx
-            cy = ci[1] + dy
-            if cx >= 0 and cx < g.dims[0] and cy >= 0 and cy < g.dims[1]:
-                first = cell_index(wp.vec3i(cx, cy, wp.max(ci[2] - CELL_REACH, 0)), g)
-                last = cell_index(wp.vec3i(cx, cy, wp.min(ci[2] + CELL_REACH, g.dims[2] - 1)), g)
-                for j in range(cell_start[first], cell_end[last]):
-                    if j != i:
-                        f, diffusion_ij, grad = pair_force(xi, vi, pi, rho[i], x[j], v[j], rho[j], c, scale)
-                        force += f
-                        diffused += diffusion_ij
-                        if c.shifting > 0.0:
-                            crowding += grad
-                            divergence -= wp.dot(xi - x[j], grad)
-    wall_a, wall_crowding, wall_divergence = wall_acceleration(xi, vi, pi, rho[i], wall_x, wall_rho, wall_start,
-                                                               wall_end, g, c, scale)
-    a[i] = c.gravity + force * (c.mass / rho[i]) + wall_a
-    if c.diffusion > 0.0:
-        diffusion[i] = diffused
-    if c.shifting > 0.0:
-        shift[i] = shift_direction(crowding, divergence, wall_crowding, wall_divergence, c, scale)
+    return compute_acceleration
 
 
 @wp.kernel

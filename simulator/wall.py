@@ -59,7 +59,7 @@ class WallSamples:
 
     def update(self, fluid_x, neighbors):
         """ρ_b of every sample for the fluid at fluid_x, found through `neighbors` (its lists are current)."""
-        kernel = wk.compute_wall_density_linked if neighbors.name == "linked" else wk.compute_wall_density_sorted
+        kernel = wk.wall_density_kernel(neighbors.name)
         wp.launch(kernel, dim=self.count, device=self.device,
                   inputs=[self.x, self.rho_static, fluid_x, *neighbors.arrays(), self.cells, self.constants],
                   outputs=[self.rho])

@@ -1,16 +1,19 @@
 """Wall samples in Warp kernels: the solid voxels within h of a free voxel, each a boundary particle at rest at its
-voxel's centre with its own density and pressure (the fluid kernels' `wall_density` and
-`wall_acceleration` in sph_kernels.py say why).
+voxel's centre with its own density and pressure (the fluid kernels' `density_pair` and `wall_push_pair` in
+sph_kernels.py say why).
 
 Once per run: `mark_wall_samples` and `gather_wall_samples` list them (voxels outside the grid count, the domain's
 walls being solid), then `compute_wall_static_density` sums their solid neighbours. Each step:
-`compute_wall_density_*` adds the fluid near them, in the two neighbour forms of the fluid kernels.
+`wall_density_kernel(method)` adds the fluid near them, its particles found as the fluid kernels find them.
 """
+
+import functools
 
 import warp as wp
 
 from .collision_kernels import VoxelField, is_solid
-from .sph_kernels import CellGrid, Constants, linked_density_sum, sorted_density_sum, w_density
+from .sph_kernels import CellGrid, Constants, density_pair, w_density
+from .walks import points_of, stencil_walk
 
 
 @wp.func
@@ -86,21 +89,18 @@ def compute_wall_static_density(x: wp.array(dtype=wp.vec3), f: VoxelField, c: Co
     rho_static[b] = solid_voxel_density(x[b], f, c)
 
 
-@wp.kernel
-def compute_wall_density_linked(wall_x: wp.array(dtype=wp.vec3), rho_static: wp.array(dtype=float),
-                                x: wp.array(dtype=wp.vec3), head: wp.array(dtype=wp.int32),
-                                next_in_cell: wp.array(dtype=wp.int32), g: CellGrid, c: Constants,
-                                wall_rho: wp.array(dtype=float)):
-    """ρ_b = static part + Σ_j m W(|x_b − x_j|) over the fluid in the per-cell linked lists."""
-    b = wp.tid()
-    wall_rho[b] = rho_static[b] + c.mass * linked_density_sum(wall_x[b], x, head, next_in_cell, g, c)
+@functools.cache
+def wall_density_kernel(method: str):
+    """ρ_b = static part + Σ_j m W(|x_b − x_j|) over the fluid, its particles found by `method`."""
+    fluid_sum = stencil_walk(density_pair, method)
 
+    @wp.kernel
+    def compute_wall_density(wall_x: wp.array(dtype=wp.vec3), rho_static: wp.array(dtype=float),
+                             x: wp.array(dtype=wp.vec3), first: wp.array(dtype=wp.int32),
+                             second: wp.array(dtype=wp.int32), g: CellGrid, c: Constants,
+                             wall_rho: wp.array(dtype=float)):
+        b = wp.tid()
+        fluid = points_of(x)
+        wall_rho[b] = rho_static[b] + c.mass * fluid_sum(float(0.0), wall_x[b], fluid, first, second, g, c)
 
-@wp.kernel
-def compute_wall_density_sorted(wall_x: wp.array(dtype=wp.vec3), rho_static: wp.array(dtype=float),
-                                x: wp.array(dtype=wp.vec3), cell_start: wp.array(dtype=wp.int32),
-                                cell_end: wp.array(dtype=wp.int32), g: CellGrid, c: Constants,
-                                wall_rho: wp.array(dtype=float)):
-    """ρ_b = static part + Σ_j m W(|x_b − x_j|) over the fluid sorted by cell."""
-    b = wp.tid()
-    wall_rho[b] = rho_static[b] + c.mass * sorted_density_sum(wall_x[b], x, cell_start, cell_end, g, c)
+    return compute_wall_density

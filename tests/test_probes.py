@@ -96,7 +96,7 @@ def test_submerged_block_feels_the_buoyancy_of_its_volume(tank):
 
 def test_walls_carry_the_waters_weight(tank):
     """At rest the walls hold the water up: the force on all of them together is its weight, ρ0 s³ g per
-    particle (the water a particle stands for, observe_kernels.sample_wall_forces_sorted)."""
+    particle (the water a particle stands for, observe_kernels.wall_forces_kernel)."""
     out, summary = tank
     weight = summary["particles"] * RHO0 * SPACING ** 3 * G
     total = settled_mean(out / "tank.h5", "forces/domain/force") + settled_mean(out / "tank.h5", "forces/block/force")

@@ -5,6 +5,7 @@ import pytest
 import warp as wp
 
 from simulator import sph_kernels as sk
+from simulator import walks
 from simulator.neighbors import make_cell_grid, make_neighbors
 from simulator.params import SimParams, gradient_scale, lattice_mass, w_density_numpy
 from simulator.particles import lattice
@@ -81,49 +82,68 @@ def test_lattice_mass_gives_rest_density(formulation):
     assert m == pytest.approx(rho0 * s**3, rel=0.25)
 
 
-@wp.kernel
-def list_neighbors_linked(x: wp.array(dtype=wp.vec3), head: wp.array(dtype=wp.int32),
-                          next_in_cell: wp.array(dtype=wp.int32), g: sk.CellGrid, h: float,
-                          out: wp.array2d(dtype=wp.int32), count: wp.array(dtype=wp.int32)):
-    i = wp.tid()
-    ci = sk.cell_of(x[i], g)
-    for dx in range(-sk.CELL_REACH, sk.CELL_REACH + 1):
-        for dy in range(-sk.CELL_REACH, sk.CELL_REACH + 1):
-            for dz in range(-sk.CELL_REACH, sk.CELL_REACH + 1):
-                cj = wp.vec3i(ci[0] + dx, ci[1] + dy, ci[2] + dz)
-                if cj[0] >= 0 and cj[0] < g.dims[0] and cj[1] >= 0 and cj[1] < g.dims[1] and cj[2] >= 0 and cj[2] < g.dims[2]:
-                    j = head[sk.cell_index(cj, g)]
-                    while j >= 0:
-                        if wp.length(x[i] - x[j]) < h:
-                            out[i, wp.atomic_add(count, i, 1)] = j
-                        j = next_in_cell[j]
+@wp.struct
+class Listing:
+    """The test pair's view: the points walked, and where it writes each query's neighbours."""
+
+    x: wp.array(dtype=wp.vec3)
+    out: wp.array2d(dtype=wp.int32)
+    visited: wp.array2d(dtype=wp.int32)
 
 
-@wp.kernel
-def list_neighbors_sorted(x: wp.array(dtype=wp.vec3), start: wp.array(dtype=wp.int32), end: wp.array(dtype=wp.int32),
-                          g: sk.CellGrid, h: float, out: wp.array2d(dtype=wp.int32), count: wp.array(dtype=wp.int32)):
-    i = wp.tid()
-    ci = sk.cell_of(x[i], g)
-    for dx in range(-sk.CELL_REACH, sk.CELL_REACH + 1):
-        for dy in range(-sk.CELL_REACH, sk.CELL_REACH + 1):
-            cx = ci[0] + dx
-            cy = ci[1] + dy
-            if cx >= 0 and cx < g.dims[0] and cy >= 0 and cy < g.dims[1]:
-                first = sk.cell_index(wp.vec3i(cx, cy, wp.max(ci[2] - sk.CELL_REACH, 0)), g)
-                last = sk.cell_index(wp.vec3i(cx, cy, wp.min(ci[2] + sk.CELL_REACH, g.dims[2] - 1)), g)
-                for j in range(start[first], end[last]):
-                    if wp.length(x[i] - x[j]) < h:
-                        out[i, wp.atomic_add(count, i, 1)] = j
+@wp.struct
+class Query:
+    q: int
+    count: int
+    visits: int
+
+
+@wp.func
+def list_pair(acc: Query, xq: wp.vec3, j: int, points: Listing, h: float) -> Query:
+    """Records every point the walk visits, and those within h (the walk may visit more: they add nothing)."""
+    if acc.visits < points.visited.shape[1]:
+        points.visited[acc.q, acc.visits] = j
+    acc.visits += 1
+    if wp.length(xq - points.x[j]) < h:
+        points.out[acc.q, acc.count] = j
+        acc.count += 1
+    return acc
+
+
+def list_kernel(method):
+    walk = walks.stencil_walk(list_pair, method)
+
+    @wp.kernel
+    def list_neighbors(queries: wp.array(dtype=wp.vec3), x: wp.array(dtype=wp.vec3),
+                       first: wp.array(dtype=wp.int32), second: wp.array(dtype=wp.int32), g: sk.CellGrid, h: float,
+                       out: wp.array2d(dtype=wp.int32), visited: wp.array2d(dtype=wp.int32),
+                       count: wp.array(dtype=wp.int32)):
+        q = wp.tid()
+        points = Listing()
+        points.x = x
+        points.out = out
+        points.visited = visited
+        acc = Query()
+        acc.q = q
+        count[q] = walk(acc, queries[q], points, first, second, g, h).count
+
+    return list_neighbors
 
 
 @pytest.mark.parametrize("method", ["linked", "sorted"])
-def test_neighbor_sets_match_brute_force(method):
+def test_neighbor_walks_find_every_point_within_h(method):
+    """The walks every neighbour pass is made from (walks.py) against brute force: particles inside the grid, on
+    its faces and corners, beyond it (cell_of clamps them into the edge cells), and query points up to 1.5 h
+    beyond the grid, as wall samples in the solid pad are (the clipped stencil must neither miss a point nor read
+    outside the lists)."""
     rng = np.random.default_rng(7)
     n, h = 1500, 0.1
     lower, upper = np.zeros(3), np.array([1.0, 0.6, 0.45])
     pts = rng.random((n, 3)) * upper
     pts[:20] = upper - 1e-7  # particles on the far faces and corners of the domain
     pts[20:40] = 0.0
+    pts[40:80] = rng.random((40, 3)) * (upper + 0.1 * h) - 0.05 * h  # a little beyond the faces
+    queries_outside = rng.random((400, 3)) * (upper + 3 * h) - 1.5 * h
     grid = make_cell_grid(lower, upper, h)
     structure = make_neighbors(method, grid, n, "cpu")
     x = wp.array(pts.astype(np.float32), dtype=wp.vec3, device="cpu")
@@ -132,18 +152,29 @@ def test_neighbor_sets_match_brute_force(method):
     x2, v2, ids2 = wp.empty_like(x), wp.empty_like(v), wp.empty_like(ids)
     reordered = structure.build(x, v, ids, x2, v2, ids2)
     xs, order = (x2, ids2.numpy()) if reordered else (x, np.arange(n))
-    out = wp.full((n, 200), -1, dtype=wp.int32, device="cpu")
-    count = wp.zeros(n, dtype=wp.int32, device="cpu")
-    kernel = list_neighbors_linked if method == "linked" else list_neighbors_sorted
-    wp.launch(kernel, dim=n, inputs=[xs, *structure.arrays(), grid, h], outputs=[out, count], device="cpu")
-    found = out.numpy()
     p32 = xs.numpy().astype(np.float64)
-    dist = np.linalg.norm(p32[:, None, :] - p32[None, :, :], axis=-1)
-    for i in range(n):
+    queries = np.concatenate([p32, queries_outside.astype(np.float32)])
+    out = wp.full((len(queries), 200), -1, dtype=wp.int32, device="cpu")
+    visited = wp.full((len(queries), 400), -1, dtype=wp.int32, device="cpu")
+    count = wp.zeros(len(queries), dtype=wp.int32, device="cpu")
+    wp.launch(list_kernel(method), dim=len(queries), device="cpu",
+              inputs=[wp.array(queries.astype(np.float32), dtype=wp.vec3, device="cpu"), xs, *structure.arrays(),
+                      grid, h], outputs=[out, visited, count])
+    found, seen = out.numpy(), visited.numpy()
+    dims = np.array([grid.dims[0], grid.dims[1], grid.dims[2]])
+    cell = lambda p: np.clip(np.floor((p - np.array(grid.origin)) * grid.inv_size).astype(int), 0, dims - 1)  # noqa: E731
+    point_cells = np.array([cell(p) for p in p32])
+    dist = np.linalg.norm(queries.astype(np.float32).astype(np.float64)[:, None, :] - p32[None, :, :], axis=-1)
+    for i in range(len(queries)):
         expected = set(np.nonzero(dist[i] < h)[0].tolist())
         got = set(found[i][found[i] >= 0].tolist())
         # compare in original ids, so the sorted variant's reordering is accounted for
-        assert {order[j] for j in got} == {order[j] for j in expected}, f"particle {order[i]}"
+        assert {order[j] for j in got} == {order[j] for j in expected}, f"query {i} at {queries[i]}"
+        # and it reads nothing beyond the query's stencil (no list of a cell it did not mean to walk)
+        visits = seen[i][seen[i] >= 0]
+        assert np.all(visits < n), f"query {i} read point indices beyond the lists"
+        reach = np.abs(point_cells[visits] - cell(queries[i])).max(initial=0)
+        assert reach <= 2, f"query {i} at {queries[i]} walked a cell {reach} cells from its own"
     assert count.numpy().max() < 200
     if reordered:
         assert sorted(order.tolist()) == list(range(n))

@@ -1,0 +1,28 @@
+"""The uniform cells neighbour search runs on (edge h / CELL_REACH), as the kernels see them."""
+
+import warp as wp
+
+#: cells per support radius h: cells of h/2 and a 5 × 5 × 5 stencil test 2.2× fewer candidate pairs than cells
+#: of h and 3 × 3 × 3 (15.6 h³ of space searched instead of 27 h³, for a ball of 4.2 h³)
+CELL_REACH = wp.constant(2)
+
+
+@wp.struct
+class CellGrid:
+    """Uniform cells of edge h / CELL_REACH [m] from `origin`; `dims` cells per axis."""
+
+    origin: wp.vec3
+    inv_size: float
+    dims: wp.vec3i
+
+
+@wp.func
+def cell_of(x: wp.vec3, g: CellGrid) -> wp.vec3i:
+    q = (x - g.origin) * g.inv_size
+    return wp.vec3i(wp.clamp(int(wp.floor(q[0])), 0, g.dims[0] - 1), wp.clamp(int(wp.floor(q[1])), 0, g.dims[1] - 1),
+                    wp.clamp(int(wp.floor(q[2])), 0, g.dims[2] - 1))
+
+
+@wp.func
+def cell_index(c: wp.vec3i, g: CellGrid) -> int:
+    return (c[0] * g.dims[1] + c[1]) * g.dims[2] + c[2]

@@ -1,0 +1,151 @@
+"""Neighbour walks, generated from a pair interaction written once.
+
+A pair interaction is a wp.func `pair(acc, xi, j, points, c) -> acc`: `acc` is what particle i carries through its
+walk (its own values and its sums, a struct or a number), `j` a neighbour candidate's index in `points` (a
+`Points` struct: the fluid or the wall samples), `c` the run's constants. `stencil_walk(pair, method)` makes the
+wp.func that folds the pair over every point in the cells within reach of x_i, by either neighbour method
+(neighbors.py); `column_walk` over one (x, y) column of that stencil (a probe spreads its columns over threads).
+
+- "sorted": points sorted by the fluid's cells with each cell's range in (start, end); cells along z are adjacent
+  in memory, so a column of 2 CELL_REACH + 1 cells is one contiguous run of points.
+- "linked": the paper's per-cell linked lists (head, next): a cell's points, one list per cell.
+
+Both methods take their two int32 arrays in the same places, so each pass's kernel is written once and made for
+either method (`functools.cache`: once per method). The wall samples are always sorted by the fluid's cells
+(wall.py): their walk is the "sorted" one. The pair is called through wp.static, so after code generation the
+loop and the pair are one function body, as when every kernel wrote its loops out.
+"""
+
+from __future__ import annotations
+
+import functools
+from typing import Any
+
+import warp as wp
+
+from .cells import CELL_REACH, CellGrid, cell_index, cell_of
+
+METHODS = ("sorted", "linked")
+
+
+@wp.struct
+class Points:
+    """What a pair reads of its neighbours: positions [m], velocities [m/s] and densities [kg/m³] (an array left
+    unset is empty: the wall samples have no velocity, a density pass reads positions only)."""
+
+    x: wp.array(dtype=wp.vec3)
+    v: wp.array(dtype=wp.vec3)
+    rho: wp.array(dtype=float)
+
+
+@wp.func
+def points_of(x: wp.array(dtype=wp.vec3)) -> Points:
+    """Positions only (a density or support sum)."""
+    p = Points()
+    p.x = x
+    return p
+
+
+@wp.func
+def points_of(x: wp.array(dtype=wp.vec3), rho: wp.array(dtype=float)) -> Points:  # noqa: F811  (a wp.func overload)
+    """Positions and densities (the wall samples, at rest)."""
+    p = Points()
+    p.x = x
+    p.rho = rho
+    return p
+
+
+@wp.func
+def points_of(x: wp.array(dtype=wp.vec3), v: wp.array(dtype=wp.vec3)) -> Points:  # noqa: F811
+    """Positions and velocities (the density rate)."""
+    p = Points()
+    p.x = x
+    p.v = v
+    return p
+
+
+@wp.func
+def points_of(x: wp.array(dtype=wp.vec3), v: wp.array(dtype=wp.vec3), rho: wp.array(dtype=float)) -> Points:  # noqa: F811
+    """The fluid's whole state (v and ρ as the pass reads them)."""
+    p = Points()
+    p.x = x
+    p.v = v
+    p.rho = rho
+    return p
+
+
+#: the support radius in cells (cells are h / CELL_REACH), squared, with a margin so that rounding never leaves out a
+#: point within h: a point a little beyond it adds exactly zero to every pair sum (the kernels vanish at h)
+REACH_SQUARED = wp.constant(float(CELL_REACH * CELL_REACH) * 1.0001)
+
+
+@wp.func
+def gap_in_cells(q: float, cell: int, own: int) -> float:
+    """How far the points of cell `cell` lie at least from q along one axis, in cells (q: the query point in cell
+    units, `own` its cell). An edge cell also holds the points beyond the grid (cell_of clamps), so only the gap on
+    the side facing q counts, and a point's own cell has none."""
+    if cell > own:
+        return float(cell) - q
+    if cell < own:
+        return q - float(cell + 1)
+    return 0.0
+
+
+@functools.cache
+def column_walk(pair, method: str):
+    """wp.func (acc, xi, q, ci, cx, cy, points, first, second, g, c) -> acc: `pair` folded over the points of
+    column (cx, cy) within reach of x_i: the cells along z that the ball of radius h around x_i meets, at most
+    CELL_REACH from its own cell ci (q: x_i in cell units). (first, second) are the method's arrays.
+
+    Why clip: the full 5 × 5 × 5 stencil is 125 cells of (h/2)³ around a ball of 33.5; the corner columns miss the
+    ball and the others need fewer cells along z: 84 cells on average, and every pair visited reads its
+    neighbour's data whether within h or not."""
+    if method not in METHODS:
+        raise ValueError(f"unknown neighbour method {method!r}; known: {', '.join(METHODS)}")
+    linked = method == "linked"
+
+    @wp.func
+    def column(acc: Any, xi: wp.vec3, q: wp.vec3, ci: wp.vec3i, cx: int, cy: int, points: Any,
+               first: wp.array(dtype=wp.int32), second: wp.array(dtype=wp.int32), g: CellGrid, c: Any):
+        if cx >= 0 and cx < g.dims[0] and cy >= 0 and cy < g.dims[1]:
+            gx = gap_in_cells(q[0], cx, ci[0])
+            gy = gap_in_cells(q[1], cy, ci[1])
+            left = REACH_SQUARED - gx * gx - gy * gy
+            if left > 0.0:
+                reach = wp.sqrt(left)
+                low = wp.max(wp.max(int(wp.floor(q[2] - reach)), ci[2] - CELL_REACH), 0)
+                high = wp.min(wp.min(int(wp.floor(q[2] + reach)), ci[2] + CELL_REACH), g.dims[2] - 1)
+                # a point beyond the grid (a wall sample in the pad) may reach no cell of the column: low > high
+                if wp.static(linked):  # first: each cell's list head, second: each point's next in its cell
+                    for z in range(low, high + 1):
+                        j = first[cell_index(wp.vec3i(cx, cy, z), g)]
+                        while j >= 0:
+                            acc = wp.static(pair)(acc, xi, j, points, c)
+                            j = second[j]
+                else:  # first, second: each cell's range [start, end) of points, cells along z adjacent
+                    if low <= high:
+                        for j in range(first[cell_index(wp.vec3i(cx, cy, low), g)],
+                                       second[cell_index(wp.vec3i(cx, cy, high), g)]):
+                            acc = wp.static(pair)(acc, xi, j, points, c)
+        return acc
+
+    return column
+
+
+@functools.cache
+def stencil_walk(pair, method: str):
+    """wp.func (acc, xi, points, first, second, g, c) -> acc: `pair` folded over every point within reach of x_i
+    (`column_walk`), column by column (x, then y, then along z)."""
+    column = column_walk(pair, method)
+
+    @wp.func
+    def walk(acc: Any, xi: wp.vec3, points: Any, first: wp.array(dtype=wp.int32), second: wp.array(dtype=wp.int32),
+             g: CellGrid, c: Any):
+        q = (xi - g.origin) * g.inv_size
+        ci = cell_of(xi, g)
+        for dx in range(-CELL_REACH, CELL_REACH + 1):
+            for dy in range(-CELL_REACH, CELL_REACH + 1):
+                acc = column(acc, xi, q, ci, ci[0] + dx, ci[1] + dy, points, first, second, g, c)
+        return acc
+
+    return walk

@@ -9,6 +9,7 @@ count per pair and step, as DualSPHysics and TNL::SPH figures count them).
 
     python benchmarks/step_breakdown.py --device cuda
     python benchmarks/step_breakdown.py --device cuda --sizes 1,16,64
+    python benchmarks/step_breakdown.py --device cuda --smoothing-ratio 4      # support 4 spacings, as DualSPHysics
 
 Writes benchmarks/results/step-breakdown-<device>.json and prints a table per size.
 """
@@ -40,6 +41,13 @@ def mean_neighbours(x: np.ndarray, h: float, sample: int = 20000) -> float:
     rng = np.random.default_rng(0)
     picked = x[rng.choice(len(x), size=min(sample, len(x)), replace=False)]
     return float(np.mean([len(n) - 1 for n in tree.query_ball_point(picked, h)]))
+
+
+def with_smoothing_ratio(text: str, ratio: float) -> str:
+    """The scene's TOML with [physics] smoothing_ratio set."""
+    if "[physics]" in text:
+        return text.replace("[physics]", f"[physics]\nsmoothing_ratio = {ratio}", 1)
+    return text + f"\n[physics]\nsmoothing_ratio = {ratio}\n"
 
 
 def breakdown(scene: Path, device: str, steps: int, cache: Path) -> dict:
@@ -79,6 +87,7 @@ def main():
     parser.add_argument("--device", default=None)
     parser.add_argument("--sizes", default="1,16", help="multiples of dragon_box's 65,536 particles")
     parser.add_argument("--steps", type=int, default=100)
+    parser.add_argument("--smoothing-ratio", type=float, default=None, help="h over the spacing (default: the scene's, 2)")
     parser.add_argument("--out", type=Path, default=None)
     args = parser.parse_args()
     wp.init()
@@ -86,7 +95,10 @@ def main():
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         for size in (float(s) for s in args.sizes.split(",")):
-            row = dict(breakdown(scaled_scene(Path(tmp), size), device, args.steps, Path(tmp) / "cache"), size=size)
+            scene = scaled_scene(Path(tmp), size)
+            if args.smoothing_ratio is not None:
+                scene.write_text(with_smoothing_ratio(scene.read_text(), args.smoothing_ratio))
+            row = dict(breakdown(scene, device, args.steps, Path(tmp) / "cache"), size=size)
             rows.append(row)
             print(f"{row['particles']:,} particles, {row['mean_neighbours']:.1f} neighbours: graph step "
                   f"{row['graph_ms_per_step']:.3f} ms, plain {row['plain_ms_per_step']:.3f} ms, kernels "

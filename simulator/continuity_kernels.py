@@ -23,7 +23,7 @@ V = m / ρ0, not DualSPHysics' m / ρ_j: the pair terms are then antisymmetric (
 stays), and a neighbour whose density has fallen (spray, down to 0.4 ρ0) does not raise the diffusion number:
 with m / ρ_j the explicit diffusion went unstable there (benchmarks/scenes/dragon_pour.toml diverged at t = 0.26 s,
 compressed 810%, at δ = 0.1). The pair term is `sph_kernels.density_diffusion_pair`, taken inside `pair_force`
-from the same positions, densities, r and ∇W of the step's start, and added by `integrate_density`; it costs ~20%
+from the same positions, densities, r and ∇W of the step's start, and added by `density_rate_kernel`; it costs ~20%
 of a step at 1M particles on an H100 either way (a second pass here that read ρ_j again: 23%).
 """
 
@@ -62,7 +62,8 @@ def wall_compression_pair(acc: RateSums, xi: wp.vec3, b: int, samples: Points, c
 
 @functools.cache
 def density_rate_kernel(method: str):
-    """dρ_i/dt = m Σ_j (v_i − v_j) · ∇W_ij + m_b Σ_b v_i · ∇W_ib, the fluid's neighbours found by `method`."""
+    """ρ' = ρ + (dρ/dt + δ-SPH's rate) dt, dρ_i/dt = m Σ_j (v_i − v_j) · ∇W_ij + m_b Σ_b v_i · ∇W_ib, the fluid's
+    neighbours found by `method`; `diffusion` has one entry per particle, or none (δ = 0)."""
     fluid_sum = stencil_walk(compression_pair, method)
     wall_sum = stencil_walk(wall_compression_pair, "sorted")
 
@@ -71,7 +72,8 @@ def density_rate_kernel(method: str):
                              first: wp.array(dtype=wp.int32), second: wp.array(dtype=wp.int32),
                              g: CellGrid, c: Constants, wall_x: wp.array(dtype=wp.vec3),
                              wall_start: wp.array(dtype=wp.int32), wall_end: wp.array(dtype=wp.int32),
-                             rate: wp.array(dtype=float)):
+                             rho: wp.array(dtype=float), diffusion: wp.array(dtype=float), dt: float,
+                             rho_new: wp.array(dtype=float)):
         i = wp.tid()
         xi = x[i]
         fluid = points_of(x, v)
@@ -81,17 +83,10 @@ def density_rate_kernel(method: str):
         own.total = 0.0
         fluid_rate = fluid_sum(own, xi, fluid, first, second, g, c).total
         own.total = 0.0
-        rate[i] = c.mass * fluid_rate + c.boundary_mass * wall_sum(own, xi, samples, wall_start, wall_end, g, c).total
+        rate = c.mass * fluid_rate + c.boundary_mass * wall_sum(own, xi, samples, wall_start, wall_end, g, c).total
+        if diffusion.shape[0] > 0:
+            rho_new[i] = rho[i] + (rate + diffusion[i]) * dt
+        else:
+            rho_new[i] = rho[i] + rate * dt
 
     return compute_density_rate
-
-
-@wp.kernel
-def integrate_density(rho: wp.array(dtype=float), rate: wp.array(dtype=float), diffusion: wp.array(dtype=float),
-                      dt: float, rho_new: wp.array(dtype=float)):
-    """ρ' = ρ + (dρ/dt + the diffusion's rate) dt; `diffusion` has one entry per particle, or none (δ = 0)."""
-    i = wp.tid()
-    if diffusion.shape[0] > 0:
-        rho_new[i] = rho[i] + (rate[i] + diffusion[i]) * dt
-    else:
-        rho_new[i] = rho[i] + rate[i] * dt

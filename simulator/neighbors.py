@@ -40,29 +40,17 @@ def count_per_cell(x: wp.array(dtype=wp.vec3), g: CellGrid, counts: wp.array(dty
 @wp.kernel
 def reorder_by_cell(cell: wp.array(dtype=wp.int32), rank: wp.array(dtype=wp.int32),
                     cell_start: wp.array(dtype=wp.int32), x: wp.array(dtype=wp.vec3), v: wp.array(dtype=wp.vec3),
-                    ids: wp.array(dtype=wp.int32), x_out: wp.array(dtype=wp.vec3), v_out: wp.array(dtype=wp.vec3),
-                    ids_out: wp.array(dtype=wp.int32)):
+                    ids: wp.array(dtype=wp.int32), rho: wp.array(dtype=float), x_out: wp.array(dtype=wp.vec3),
+                    v_out: wp.array(dtype=wp.vec3), ids_out: wp.array(dtype=wp.int32),
+                    rho_out: wp.array(dtype=float)):
+    """The state to its slot by cell; `rho` too when it has entries (a carried density: the continuity's)."""
     i = wp.tid()
     dst = cell_start[cell[i]] + rank[i]
     x_out[dst] = x[i]
     v_out[dst] = v[i]
     ids_out[dst] = ids[i]
-
-
-@wp.kernel
-def reorder_values_by_cell(cell: wp.array(dtype=wp.int32), rank: wp.array(dtype=wp.int32),
-                           cell_start: wp.array(dtype=wp.int32), value: wp.array(dtype=float),
-                           value_out: wp.array(dtype=float)):
-    """One more per-particle value moved as `reorder_by_cell` moved the state (a carried density)."""
-    i = wp.tid()
-    value_out[cell_start[cell[i]] + rank[i]] = value[i]
-
-
-@wp.kernel
-def finish_cell_ranges(cell_start: wp.array(dtype=wp.int32), counts: wp.array(dtype=wp.int32),
-                       cell_end: wp.array(dtype=wp.int32)):
-    c = wp.tid()
-    cell_end[c] = cell_start[c] + counts[c]
+    if rho.shape[0] > 0:
+        rho_out[dst] = rho[i]
 
 
 def make_cell_grid(lower, upper, h: float) -> CellGrid:
@@ -89,7 +77,7 @@ class LinkedCells:
         self.next = wp.empty(n, dtype=wp.int32, device=device)
         self.device = device
 
-    def build(self, x, v, ids, x_out, v_out, ids_out):
+    def build(self, x, v, ids, x_out, v_out, ids_out, rho=None, rho_out=None):
         """Fills the lists for positions x; leaves the state where it is (returns False: nothing reordered)."""
         self.head.fill_(-1)
         wp.launch(push_to_cell_lists, dim=x.shape[0], device=self.device, inputs=[x, self.grid],
@@ -101,7 +89,8 @@ class LinkedCells:
 
 
 class SortedCells:
-    """Counting sort by cell, then the state reordered by cell. `arrays()` gives (cell_start, cell_end)."""
+    """Counting sort by cell, then the state reordered by cell. `arrays()` gives (cell_start, cell_start): cell c's
+    points are cell_start[c] … cell_start[c + 1] − 1 (one entry more than cells; walks.py reads it so)."""
 
     name = "sorted"
     reorders = True
@@ -109,33 +98,29 @@ class SortedCells:
     def __init__(self, grid: CellGrid, n: int, device):
         self.grid = grid
         cells = grid.dims[0] * grid.dims[1] * grid.dims[2]
-        self.counts = wp.empty(cells, dtype=wp.int32, device=device)
-        self.cell_start = wp.empty(cells, dtype=wp.int32, device=device)
-        self.cell_end = wp.empty(cells, dtype=wp.int32, device=device)
+        # one count more than cells, always 0: the exclusive scan then ends with the last cell's end, n
+        self.counts = wp.empty(cells + 1, dtype=wp.int32, device=device)
+        self.cell_start = wp.empty(cells + 1, dtype=wp.int32, device=device)
         self.cell = wp.empty(n, dtype=wp.int32, device=device)
         self.rank = wp.empty(n, dtype=wp.int32, device=device)
         self.device = device
 
-    def build(self, x, v, ids, x_out, v_out, ids_out):
-        """Sorts x, v, ids by cell into the *_out arrays (returns True: the caller swaps them in)."""
+    def build(self, x, v, ids, x_out, v_out, ids_out, rho=None, rho_out=None):
+        """Sorts x, v, ids (and rho, when given) by cell into the *_out arrays (returns True: the caller swaps
+        them in)."""
         self.counts.zero_()
         n = x.shape[0]
         wp.launch(count_per_cell, dim=n, device=self.device, inputs=[x, self.grid],
                   outputs=[self.counts, self.cell, self.rank])
         wp.utils.array_scan(self.counts, self.cell_start, inclusive=False)
-        wp.launch(finish_cell_ranges, dim=self.counts.shape[0], device=self.device,
-                  inputs=[self.cell_start, self.counts], outputs=[self.cell_end])
+        none = wp.empty(0, dtype=float, device=self.device)
         wp.launch(reorder_by_cell, dim=n, device=self.device,
-                  inputs=[self.cell, self.rank, self.cell_start, x, v, ids], outputs=[x_out, v_out, ids_out])
+                  inputs=[self.cell, self.rank, self.cell_start, x, v, ids, none if rho is None else rho],
+                  outputs=[x_out, v_out, ids_out, none if rho_out is None else rho_out])
         return True
 
-    def reorder(self, value, value_out):
-        """Moves a per-particle float array as the last `build` moved the state."""
-        wp.launch(reorder_values_by_cell, dim=value.shape[0], device=self.device,
-                  inputs=[self.cell, self.rank, self.cell_start, value], outputs=[value_out])
-
     def arrays(self):
-        return self.cell_start, self.cell_end
+        return self.cell_start, self.cell_start
 
 
 def make_neighbors(method: str, grid: CellGrid, n: int, device):

@@ -38,7 +38,7 @@ class SimParams:
     initial_speed: the fastest [[fluid]] block's initial speed [m/s].
     density_diffusion: δ-SPH's δ (0: none; continuity_kernels.py).
     initial_density: "hydrostatic" (resting water starts at its depth's density, particles.hydrostatic_densities)
-    or "uniform" (ρ0). shifting: particle shifting's A (0: none; sph_kernels.kick_drift).
+    or "uniform" (ρ0). shifting: particle shifting's A (0: none; sph_kernels.acceleration_kernel).
     """
 
     spacing: float

@@ -123,14 +123,10 @@ class Solver:
         if densities is not None and self.continuity:  # the start's densities (N,) [kg/m³]; default ρ0
             self.rho_buf[0].assign(np.asarray(densities, np.float32))
         self.rho = self.rho_buf[0]
-        self.rate = wp.zeros(self.n if self.continuity else 0, dtype=float, device=dev)
-        # particle shifting's direction per particle, from the acceleration pass (none when off)
-        self.shift = wp.zeros(self.n if params.shifting > 0 else 0, dtype=wp.vec3, device=dev)
         # δ-SPH's share of the rate, from the acceleration pass (none when δ = 0)
         self.diffusion = wp.zeros(self.n if self.continuity and params.density_diffusion > 0 else 0, dtype=float,
                                   device=dev)
         self.gradient = GradientCalibration(params, self.constants, self.n, dev)
-        self.acc = wp.zeros(self.n, dtype=wp.vec3, device=dev)
         self.contacts = wp.zeros(2, dtype=wp.int32, device=dev)  # [wall contacts, rescued from a solid voxel]
         self.diag_float = wp.zeros(4, dtype=float, device=dev)
         self.diag_int = wp.zeros(2, dtype=wp.int32, device=dev)
@@ -150,9 +146,8 @@ class Solver:
         holding it."""
         a, b = self.cur, 1 - self.cur
         # ids[0] always holds the original index of each slot of the current state
-        if self.neighbors.build(self.x[a], self.v[a], self.ids[0], self.x[b], self.v[b], self.ids[1]):
-            if self.continuity:
-                self.neighbors.reorder(self.rho_buf[a], self.rho_buf[b])
+        carried = (self.rho_buf[a], self.rho_buf[b]) if self.continuity else (None, None)
+        if self.neighbors.build(self.x[a], self.v[a], self.ids[0], self.x[b], self.v[b], self.ids[1], *carried):
             a = b  # the sorted state is in b now
             self.ids[0], self.ids[1] = self.ids[1], self.ids[0]
         lists = self.neighbors.arrays()
@@ -176,7 +171,7 @@ class Solver:
         step, whose buffer no later step has overwritten yet)."""
         self.gradient.measure(self.x[self.listed], self.neighbors, self.cells, self.wall)
 
-    # one step: neighbours, densities, forces, kick-drift, collision
+    # one step: neighbours, densities, forces and kick-drift, collision, the density's rate
     def _step(self, dt: float):
         dev, n, c, g = self.device, self.n, self.constants, self.cells
         a = self._neighbors_and_density()
@@ -184,11 +179,9 @@ class Solver:
         if self.observers is not None:  # the state this step starts from, its lists and densities fresh
             self.observers.sample(self.x[a], self.v[a], self.rho, self.neighbors, self.gradient.scale)
         lists = self.neighbors.arrays()
-        wp.launch(sk.acceleration_kernel(self.neighbors.name), dim=n, device=dev, inputs=[self.x[a], self.v[a], self.rho, *lists, g, c,
-                                                    *self.wall.with_density(), self.gradient.scale],
-                  outputs=[self.acc, self.diffusion, self.shift])
-        wp.launch(sk.kick_drift, dim=n, device=dev, inputs=[self.x[a], self.v[a], self.acc, dt, self.shift, c],
-                  outputs=[self.x[b], self.v[b]])
+        wp.launch(sk.acceleration_kernel(self.neighbors.name), dim=n, device=dev,
+                  inputs=[self.x[a], self.v[a], self.rho, *lists, g, c, *self.wall.with_density(), self.gradient.scale,
+                          dt], outputs=[self.diffusion, self.x[b], self.v[b]])
         if self.collision == "swept":
             wp.launch(ck.collide, dim=n, device=dev, inputs=[self.x[a], self.x[b], self.v[b], dt, self.field],
                       outputs=[self.contacts])
@@ -196,10 +189,9 @@ class Solver:
             wp.launch(ck.point_sample_collide, dim=n, device=dev, inputs=[self.x[b], self.x[a], self.v[b], self.field],
                       outputs=[self.contacts])
         if self.continuity:  # with the velocities after the kick (continuity_kernels.py says why)
-            wp.launch(dk.density_rate_kernel(self.neighbors.name), dim=n, device=dev, inputs=[self.x[a], self.v[b], *lists, g, c, *self.wall.ranges()],
-                      outputs=[self.rate])
-            wp.launch(dk.integrate_density, dim=n, device=dev, inputs=[self.rho_buf[a], self.rate, self.diffusion, dt],
-                      outputs=[self.rho_buf[b]])
+            wp.launch(dk.density_rate_kernel(self.neighbors.name), dim=n, device=dev,
+                      inputs=[self.x[a], self.v[b], *lists, g, c, *self.wall.ranges(), self.rho_buf[a], self.diffusion,
+                              dt], outputs=[self.rho_buf[b]])
             self.rho = self.rho_buf[b]
         if self.observers is not None:
             self.observers.tick()

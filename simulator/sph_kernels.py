@@ -37,7 +37,7 @@ class Constants:
     diffusion: δ-SPH's δ (h/2) c0 · 2 m / ρ0 [m⁵/s], 0 for none; hydrostatic: ρ0 / k [kg s²/m⁵], the density
     gradient per unit of g · x in still water (both continuity_kernels.py);
     shifting: particle shifting's A (0 for none); surface_divergence: ∇·r (lattice-corrected, 3 in the bulk) below
-    which a particle is at a free surface and is not shifted (`kick_drift`)."""
+    which a particle is at a free surface and is not shifted (`shift_direction`)."""
 
     h: float
     h2: float
@@ -281,7 +281,7 @@ def shift_direction(crowding: wp.vec3, divergence: float, wall_crowding: wp.vec3
     samples (`wall_crowding`, already times their volumes: `acceleration_kernel`), or 0 at a free surface: where
     ∇·r = Σ V (x_j − x_i) · ∇W, times the lattice correction, falls below c.surface_divergence (3 in a full
     neighbourhood), shifting along ∇C would pull the surface's particles outwards into the gap (Lind et al. 2012;
-    DualSPHysics' free-surface threshold). kick_drift moves the particle by −A (h/2) |v| dt ∇C."""
+    DualSPHysics' free-surface threshold). The step moves the particle by −A (h/2) |v| dt ∇C (`acceleration_kernel`)."""
     volume = c.mass / c.rest_density
     if (divergence * volume + wall_divergence) * scale < c.surface_divergence:
         return wp.vec3(0.0)
@@ -290,10 +290,15 @@ def shift_direction(crowding: wp.vec3, divergence: float, wall_crowding: wp.vec3
 
 @functools.cache
 def acceleration_kernel(method: str):
-    """Eq. 2 with the sign note: a = g + (F_pressure + F_viscosity) / ρ + the walls' push; and δ-SPH's density
-    rate into `diffusion` when c.diffusion > 0 (the same neighbours, positions and densities), and particle
-    shifting's direction into `shift` when c.shifting > 0 (`shift_direction`). The fluid's neighbours found by
-    `method`, the wall samples by their cells."""
+    """Eq. 2 with the sign note: a = g + (F_pressure + F_viscosity) / ρ + the walls' push, and the step it makes:
+    symplectic Euler, v' = v + a dt, x' = x + v' dt (the collision corrects both next); with particle shifting on
+    (c.shifting > 0) x' also moves by −A (h/2) |v'| dt ∇C (`shift_direction`; Lind et al. 2012, DualSPHysics'
+    form: particles drift from crowded to sparse places, so the lattice neither clumps nor opens gaps). δ-SPH's
+    density rate goes into `diffusion` when c.diffusion > 0 (the same neighbours, positions and densities). The
+    fluid's neighbours found by `method`, the wall samples by their cells.
+
+    Why the step is here, not a kernel of its own: a and ∇C never leave the thread (12-24 B a particle less, and
+    one launch and pass less a step)."""
     fluid_sums = stencil_walk(fluid_force_pair, method)
     wall_sums = stencil_walk(wall_push_pair, "sorted")
 
@@ -302,8 +307,8 @@ def acceleration_kernel(method: str):
                              first: wp.array(dtype=wp.int32), second: wp.array(dtype=wp.int32), g: CellGrid,
                              c: Constants, wall_x: wp.array(dtype=wp.vec3), wall_rho: wp.array(dtype=float),
                              wall_start: wp.array(dtype=wp.int32), wall_end: wp.array(dtype=wp.int32),
-                             pressure_scale: wp.array(dtype=float), a: wp.array(dtype=wp.vec3),
-                             diffusion: wp.array(dtype=float), shift: wp.array(dtype=wp.vec3)):
+                             pressure_scale: wp.array(dtype=float), dt: float, diffusion: wp.array(dtype=float),
+                             x_new: wp.array(dtype=wp.vec3), v_new: wp.array(dtype=wp.vec3)):
         i = wp.tid()
         xi = x[i]
         fluid = points_of(x, v, rho)
@@ -322,27 +327,16 @@ def acceleration_kernel(method: str):
         wall = wall_sums(wall, xi, samples, wall_start, wall_end, g, c)
         wall_volume = c.boundary_mass / c.rest_density
         wall_a = wall.pressure * (c.boundary_mass * own.scale / own.rhoi) + wall.viscous * c.boundary_mass
-        a[i] = c.gravity + own.force * (c.mass / own.rhoi) + wall_a
+        a = c.gravity + own.force * (c.mass / own.rhoi) + wall_a
         if c.diffusion > 0.0:
             diffusion[i] = own.diffused
+        vi = own.vi + a * dt
+        v_new[i] = vi
         if c.shifting > 0.0:
-            shift[i] = shift_direction(own.crowding, own.divergence, wall.crowding * wall_volume,
-                                       wall.divergence * wall_volume, c, own.scale)
+            shift = shift_direction(own.crowding, own.divergence, wall.crowding * wall_volume,
+                                    wall.divergence * wall_volume, c, own.scale)
+            x_new[i] = xi + vi * dt - shift * (c.shifting * c.av_h * wp.length(vi) * dt)
+        else:
+            x_new[i] = xi + vi * dt
 
     return compute_acceleration
-
-
-@wp.kernel
-def kick_drift(x: wp.array(dtype=wp.vec3), v: wp.array(dtype=wp.vec3), a: wp.array(dtype=wp.vec3), dt: float,
-               shift: wp.array(dtype=wp.vec3), c: Constants, x_new: wp.array(dtype=wp.vec3),
-               v_new: wp.array(dtype=wp.vec3)):
-    """Symplectic Euler: v' = v + a dt, x' = x + v' dt (collision corrects both next); with particle shifting
-    (`shift` has an entry per particle) x' also moves by −A (h/2) |v'| dt ∇C (Lind et al. 2012, DualSPHysics'
-    form): particles drift from crowded to sparse places, so the lattice neither clumps nor opens gaps."""
-    i = wp.tid()
-    vi = v[i] + a[i] * dt
-    v_new[i] = vi
-    if shift.shape[0] > 0:
-        x_new[i] = x[i] + vi * dt - shift[i] * (c.shifting * c.av_h * wp.length(vi) * dt)
-    else:
-        x_new[i] = x[i] + vi * dt

@@ -6,8 +6,9 @@ walk (its own values and its sums, a struct or a number), `j` a neighbour candid
 wp.func that folds the pair over every point in the cells within reach of x_i, by either neighbour method
 (neighbors.py); `column_walk` over one (x, y) column of that stencil (a probe spreads its columns over threads).
 
-- "sorted": points sorted by the fluid's cells with each cell's range in (start, end); cells along z are adjacent
-  in memory, so a column of 2 CELL_REACH + 1 cells is one contiguous run of points.
+- "sorted": points sorted by the fluid's cells, cell c's from start[c] to start[c + 1] (both arrays are `start`:
+  the second is not read); cells along z are adjacent in memory, so a column of 2 CELL_REACH + 1 cells is one
+  contiguous run of points.
 - "linked": the paper's per-cell linked lists (head, next): a cell's points, one list per cell.
 
 Both methods take their two int32 arrays in the same places, so each pass's kernel is written once and made for
@@ -95,7 +96,8 @@ def gap_in_cells(q: float, cell: int, own: int) -> float:
 def column_walk(pair, method: str):
     """wp.func (acc, xi, q, ci, cx, cy, points, first, second, g, c) -> acc: `pair` folded over the points of
     column (cx, cy) within reach of x_i: the cells along z that the ball of radius h around x_i meets, at most
-    CELL_REACH from its own cell ci (q: x_i in cell units). (first, second) are the method's arrays.
+    CELL_REACH from its own cell ci (q: x_i in cell units). (first, second) are the method's arrays (the sorted
+    one reads only first).
 
     Why clip: the full 5 × 5 × 5 stencil is 125 cells of (h/2)³ around a ball of 33.5; the corner columns miss the
     ball and the others need fewer cells along z: 84 cells on average, and every pair visited reads its
@@ -122,10 +124,10 @@ def column_walk(pair, method: str):
                         while j >= 0:
                             acc = wp.static(pair)(acc, xi, j, points, c)
                             j = second[j]
-                else:  # first, second: each cell's range [start, end) of points, cells along z adjacent
+                else:  # first: each cell's first point, the next cell's its end; cells along z adjacent
                     if low <= high:
                         for j in range(first[cell_index(wp.vec3i(cx, cy, low), g)],
-                                       second[cell_index(wp.vec3i(cx, cy, high), g)]):
+                                       first[cell_index(wp.vec3i(cx, cy, high), g) + 1]):
                             acc = wp.static(pair)(acc, xi, j, points, c)
         return acc
 

@@ -16,7 +16,8 @@ from .neighbors import SortedCells
 
 class WallSamples:
     """Solid voxels within h of a free voxel, as boundary particles at rest. x: (B,) centres sorted by cell [m];
-    rho: (B,) their densities [kg/m³] after `update`; start, end: their cell ranges in the fluid's CellGrid."""
+    rho: (B,) their densities [kg/m³] after `update`; start: their cell ranges in the fluid's CellGrid (cell c's
+    samples from start[c] to start[c + 1])."""
 
     def __init__(self, field, cells, constants, h: float, device):
         self.device = device
@@ -42,20 +43,19 @@ class WallSamples:
             order.build(unsorted, zeros_v, zeros_i, self.x, wp.empty_like(zeros_v), wp.empty_like(zeros_i))
         else:
             order.cell_start.zero_()
-            order.cell_end.zero_()
-        self.start, self.end = order.cell_start, order.cell_end
+        self.start = order.cell_start  # sample ranges as the fluid's sorted cells give them (walks.py)
         self.rho_static = wp.empty(self.count, dtype=float, device=device)
         wp.launch(wk.compute_wall_static_density, dim=self.count, device=device, inputs=[self.x, field, constants],
                   outputs=[self.rho_static])
         self.rho = wp.clone(self.rho_static)
 
     def ranges(self):
-        """(x, start, end): what the fluid's density kernels take."""
-        return self.x, self.start, self.end
+        """(x, start, start): what the fluid's density kernels take (the walks' two arrays of a sorted method)."""
+        return self.x, self.start, self.start
 
     def with_density(self):
-        """(x, rho, start, end): what the fluid's acceleration kernels take."""
-        return self.x, self.rho, self.start, self.end
+        """(x, rho, start, start): what the fluid's acceleration kernels take."""
+        return self.x, self.rho, self.start, self.start
 
     def update(self, fluid_x, neighbors):
         """ρ_b of every sample for the fluid at fluid_x, found through `neighbors` (its lists are current)."""

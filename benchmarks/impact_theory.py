@@ -102,7 +102,10 @@ def cube_velocity(sol: dict, s: float, corner: bool) -> dict:
     centre = np.array([HALF - s / 2, s / 2, (HALF - s / 2) if corner else sol["x"][z0] - h / 2 + s / 2])
     grads = np.gradient(phi, h)  # the pointwise field at the particle's centre, for comparison
     point = [-float(RegularGridInterpolator((sol["x"], sol["y"], sol["x"]), g)(centre)[0]) for g in grads]
-    return {"horizontal": float(np.hypot(ux, uz)), "vertical": float(uy), "speed": float(np.sqrt(ux**2 + uy**2 + uz**2)),
+    phi_cube = float(phi[xs, ys, zs].mean())  # the impulse P / (ρ V) [m] averaged over the cube
+    c = nx // 2 - (k // 2 if across % 2 else 0)
+    phi_centre = float(phi[c:c + k, ys, c:c + k].mean())  # ... over the bottom layer's middle cube
+    return {"phi_cube": phi_cube, "phi_bottom_centre_cube": phi_centre, "horizontal": float(np.hypot(ux, uz)), "vertical": float(uy), "speed": float(np.sqrt(ux**2 + uy**2 + uz**2)),
             "horizontal_at_centre": float(np.hypot(point[0], point[2]))}
 
 
@@ -131,17 +134,19 @@ def block_labels(x0: np.ndarray, s: float):
     return labels, idx[:, 1], sides
 
 
-def simulate(end: float, rate: float, window: float, device: str) -> dict:
+def simulate(end: float, rate: float, window: float, device: str, overrides: dict | None = None) -> dict:
     with tempfile.TemporaryDirectory() as tmp:
-        scene = load_scene(SCENE, {"time.end": end, "time.output_rate": rate})
+        scene = load_scene(SCENE, {"time.end": end, "time.output_rate": rate, **(overrides or {})})
         out = Path(tmp) / "floor_drop.h5"
         summary = run_scene(scene, output=out, end_time=end, device=device, cache_directory=Path(tmp) / "cache")
         with h5py.File(out) as f:
             x = f["particles/fluid/position/value"][:]
             v = f["particles/fluid/velocity/value"][:]
             t = f["particles/fluid/position/time"][:]
+            rho = f["particles/fluid/density/value"][:]
+            p = f["particles/fluid/pressure/value"][:]
             s = json.loads(f["parameters"].attrs["parameters"])["spacing"]
-    labels, layer, _ = block_labels(x[0], s)
+    labels, layer, sides = block_labels(x[0], s)
     bottom = layer == 0
     # Impact: the first frame where the bottom layer's mean vertical velocity leaves free fall by 0.01 V (either way:
     # the floor's kernel reaches the layer about a spacing before the block's face touches y = 0).
@@ -163,6 +168,49 @@ def simulate(end: float, rate: float, window: float, device: str) -> dict:
         members = np.array([lab == name for lab in labels])
         by_class[name] = float(per_particle[members].max() / V)
     peak_frame = vh.max(axis=1)
+    # Diagnostic: pressure in the bottom layers, and the state of the fastest edge particles when their jet is born
+    # (the frame where the fastest bottom-edge particle is at half its peak horizontal speed, and its peak).
+    from scipy.spatial import cKDTree
+    pu, ru, xu, tu = p[use], rho[use], x[use], t[use]
+    low2 = layer <= 1
+    diag = {"peak_pressure_bottom_two_layers_Pa": float(pu[:, low2].max()),
+            "peak_pressure_bottom_layer_Pa": float(pu[:, layer == 0].max()),
+            "peak_pressure_bottom_layer_at_ms": float(1e3 * (tu[pu[:, layer == 0].max(axis=1).argmax()] - t_hit)),
+            "rho_c0V_Pa": float(1000.0 * summary["sound_speed"] * V)}
+    edge = np.flatnonzero(np.array([lab == "bottom edge" for lab in labels]))
+    fe = edge[np.argmax(per_particle[edge])]
+    kpeak = int(vh[:, fe].argmax())
+    khalf = int(np.argmax(vh[:, fe] >= 0.5 * vh[kpeak, fe]))
+    h = 2.0 * s
+    interior = np.flatnonzero((layer == 0) & (sides == 0))
+    mid = interior[np.argmin(np.hypot(x[0, interior, 0] - x[0, :, 0].mean(), x[0, interior, 2] - x[0, :, 2].mean()))]
+    for name, k in (("half_peak", khalf), ("peak", kpeak), ("before_impact", 0)):
+        tree = cKDTree(xu[k])
+        row = {"ms_after_impact": float(1e3 * (tu[k] - t_hit))}
+        for who, i in (("fastest_edge", fe), ("bottom_centre", mid)):
+            nb = len(tree.query_ball_point(xu[k, i], h)) - 1
+            row[who] = {"rho": float(ru[k, i]), "p_Pa": float(pu[k, i]), "neighbours_within_h": nb,
+                        "vh_over_V": float(vh[k, i] / V), "y_over_s": float(xu[k, i, 1] / s)}
+        # the edge row at this frame: all bottom-edge particles' mean p and rho
+        row["bottom_edge_mean_p_Pa"] = float(pu[k, edge].mean())
+        row["bottom_face_interior_mean_p_Pa"] = float(pu[k, interior].mean())
+        row["bottom_edge_mean_rho"] = float(ru[k, edge].mean())
+        row["bottom_face_interior_mean_rho"] = float(ru[k, interior].mean())
+        diag[name] = row
+    # the pressure impulse ∫ p dt over the window (frames' rectangle rule) / (ρ0 V) [m], to set against the theory's φ
+    corner = np.flatnonzero(np.array([lab == "bottom corner" for lab in labels]))
+    fdt = float(np.diff(tu).mean())
+    imp = pu.sum(axis=0) * fdt / (1000.0 * V)
+    diag["impulse_over_rhoV_m"] = {"fastest_edge": float(imp[fe]), "bottom_edge_mean": float(imp[edge].mean()),
+                                   "bottom_corner_mean": float(imp[corner].mean()), "bottom_centre": float(imp[mid]),
+                                   "frame_dt": fdt}
+    # ... and until the fastest edge particle's peak, per particle with its start (impact_operator.py --sim reads it)
+    upto = pu[:kpeak + 1].sum(axis=0) * fdt / (1000.0 * V)
+    diag["impulse_until_peak_over_rhoV_m"] = {"fastest_edge": float(upto[fe]), "bottom_edge_mean": float(upto[edge].mean()),
+                                              "bottom_corner_mean": float(upto[corner].mean()),
+                                              "bottom_centre": float(upto[mid]), "until_ms": float(1e3 * (tu[kpeak] - t_hit))}
+    diag["per_particle"] = {"start": x[0].tolist(), "impulse_until_peak": upto.tolist(), "fastest_edge": int(fe),
+                            "corner_ids": corner.tolist(), "centre": int(mid)}
     speed_all = np.linalg.norm(v, axis=2).max(axis=1)
     return {"summary": {k: summary[k] for k in ("particles", "dt", "sound_speed", "stiffness", "wall_s", "steps")},
             "spacing": s, "impact_time": t_hit, "impact_time_free_fall": float(np.sqrt(2 * DROP / G)),
@@ -170,7 +218,7 @@ def simulate(end: float, rate: float, window: float, device: str) -> dict:
             "peak_horizontal_over_V": float(per_particle.max() / V),
             "peak_speed_any_over_V_whole_run": float(speed_all.max() / V),
             "top10": top, "peak_horizontal_over_V_by_start": by_class,
-            "window_ms": 1e3 * window,
+            "window_ms": 1e3 * window, "diagnostic": diag,
             "peak_horizontal_per_frame_over_V": {f"{1e3 * (tt - t_hit):.1f} ms": float(p / V)
                                                  for tt, p in zip(t[use], peak_frame)}}
 
@@ -183,6 +231,10 @@ def main():
     parser.add_argument("--window", type=float, default=0.005, help="time searched after the floor first acts [s]")
     parser.add_argument("--device", default="cpu")
     parser.add_argument("--no-run", action="store_true", help="theory only")
+    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                        help="a scene override (JSON value), e.g. scene.particle_spacing=0.01; repeatable")
+    parser.add_argument("--sound-factor", type=float, default=None,
+                        help="physics.sound_speed = F √(2 g H), H the block's top at release (0.22 m); default 20")
     parser.add_argument("--out", type=Path, default=ROOT / "benchmarks/results/impact-theory-cpu.json")
     args = parser.parse_args()
     report = {"V": V, "date": time.strftime("%Y-%m-%d"),
@@ -194,7 +246,11 @@ def main():
               f"{r['vertical']:>9.3f} {r['horizontal_at_centre']:>9.3f}")
     if not args.no_run:
         wp.init()
-        sim = simulate(args.end, args.rate, args.window, wp.get_device(args.device).alias)
+        overrides = {k: json.loads(v) for k, v in (item.split("=", 1) for item in args.set)}
+        if args.sound_factor is not None:
+            overrides["physics.sound_speed"] = args.sound_factor * float(np.sqrt(2 * G * (DROP + HEIGHT)))
+        report["overrides"] = overrides
+        sim = simulate(args.end, args.rate, args.window, wp.get_device(args.device).alias, overrides)
         report["simulation"] = sim
         print(f"\nsimulation: {sim['summary']['particles']} particles, c0 = {sim['summary']['sound_speed']:.2f} m/s "
               f"({sim['summary']['sound_speed'] / V:.1f} V), dt {1e3 * sim['summary']['dt']:.3f} ms, "
@@ -206,13 +262,33 @@ def main():
                   f"+{row['at_ms_after_impact']:.1f} ms  {row['where']}")
         low = {k: v for k, v in sim["peak_horizontal_over_V_by_start"].items() if k.startswith(("bottom", "layer 1 "))}
         print("fastest by start: " + ", ".join(f"{k} {v:.2f}" for k, v in low.items()))
-        edge = next(r for r in report["theory"]["rows"][::-1] if r["spacing"] == sim["spacing"] and r["cube"] == "edge")
-        corner = next(r for r in report["theory"]["rows"][::-1] if r["spacing"] == sim["spacing"] and r["cube"] == "corner")
+        edge = next(r for r in report["theory"]["rows"][::-1] if abs(r["spacing"] - sim["spacing"]) < 1e-9 and r["cube"] == "edge")
+        corner = next(r for r in report["theory"]["rows"][::-1] if abs(r["spacing"] - sim["spacing"]) < 1e-9 and r["cube"] == "corner")
         a = sim["bottom_layer_arrival_speed_over_V"]  # the theory is linear in the impact speed
         print(f"theory at this spacing: edge {edge['horizontal']:.2f} V, corner {corner['horizontal']:.2f} V "
               f"(at the arrival speed: {a * edge['horizontal']:.2f} V, {a * corner['horizontal']:.2f} V); simulated "
               f"{sim['peak_horizontal_over_V_by_start']['bottom edge']:.2f} V, "
               f"{sim['peak_horizontal_over_V_by_start']['bottom corner']:.2f} V")
+        d = sim["diagnostic"]
+        print(f"peak pressure: bottom layer {d['peak_pressure_bottom_layer_Pa'] / 1e3:.1f} kPa at "
+              f"+{d['peak_pressure_bottom_layer_at_ms']:.1f} ms, bottom two layers "
+              f"{d['peak_pressure_bottom_two_layers_Pa'] / 1e3:.1f} kPa (ρ c0 V = {d['rho_c0V_Pa'] / 1e3:.1f} kPa)")
+        for name in ("before_impact", "half_peak", "peak"):
+            r = d[name]
+            print(f"  {name} (+{r['ms_after_impact']:.1f} ms): " + "; ".join(
+                f"{who} ρ {r[who]['rho']:.1f} p {r[who]['p_Pa'] / 1e3:.1f} kPa n {r[who]['neighbours_within_h']} "
+                f"vh {r[who]['vh_over_V']:.2f} V y {r[who]['y_over_s']:.2f} s" for who in ("fastest_edge", "bottom_centre"))
+                  + f"; edge mean p {r['bottom_edge_mean_p_Pa'] / 1e3:.1f} kPa, interior-face mean p "
+                  f"{r['bottom_face_interior_mean_p_Pa'] / 1e3:.1f} kPa")
+        im = d["impulse_over_rhoV_m"]
+        print(f"pressure impulse / (ρ V) [mm]: simulated edge {1e3 * im['bottom_edge_mean']:.2f} (fastest "
+              f"{1e3 * im['fastest_edge']:.2f}), corner {1e3 * im['bottom_corner_mean']:.2f}, bottom centre "
+              f"{1e3 * im['bottom_centre']:.2f}; theory's cube means edge {1e3 * edge['phi_cube']:.2f}, corner "
+              f"{1e3 * corner['phi_cube']:.2f}, bottom centre {1e3 * edge['phi_bottom_centre_cube']:.2f}")
+        iu = d["impulse_until_peak_over_rhoV_m"]
+        print(f"  until the edge's peak (+{iu['until_ms']:.1f} ms): edge {1e3 * iu['bottom_edge_mean']:.2f} (fastest "
+              f"{1e3 * iu['fastest_edge']:.2f}), corner {1e3 * iu['bottom_corner_mean']:.2f}, bottom centre "
+              f"{1e3 * iu['bottom_centre']:.2f}")
     args.out.write_text(json.dumps(report, indent=2) + "\n")
     print(f"wrote {args.out}")
 

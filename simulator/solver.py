@@ -46,6 +46,20 @@ def frame_diagnostics(x: wp.array(dtype=wp.vec3), v: wp.array(dtype=wp.vec3), rh
         wp.atomic_add(out_int, 0, 1)
 
 
+def held_arrays(owner):
+    """The Warp arrays an object holds in its attributes, directly or in a list or tuple (each once)."""
+    seen = {}
+    for value in vars(owner).values():
+        for item in value if isinstance(value, (list, tuple)) else (value,):
+            if isinstance(item, wp.array):
+                seen[id(item)] = item
+    return list(seen.values())
+
+
+def array_bytes(a: wp.array) -> int:
+    return a.size * wp.types.type_size_in_bytes(a.dtype)
+
+
 def make_constants(p: SimParams, voxel_size: float) -> sk.Constants:
     c = sk.Constants()
     c.h = p.h
@@ -310,6 +324,17 @@ class Solver:
                 "nonfinite": int(it[1]), "wall_contacts": contacts, "rescued": rescued,
                 "energy_kinetic": float(energy[0]), "energy_potential": float(energy[1]),
                 "energy_elastic": float(energy[2]), "gradient_scale": self.gradient.value()}
+
+    def device_bytes(self) -> dict:
+        """Bytes of memory the solver's arrays hold on its device, by part: the particles' (state, densities,
+        scratch), the neighbour search's (per cell and per particle), the wall samples', the gradient
+        measurement's, the voxel field's. Benchmarks report the total per particle (issue 17: ≤ 100 B)."""
+        parts = {"particles": self, "neighbours": self.neighbors, "wall_samples": self.wall,
+                 "gradient": self.gradient}
+        out = {name: sum(array_bytes(a) for a in held_arrays(owner)) for name, owner in parts.items()}
+        out["voxels"] = array_bytes(self.field.bits)
+        out["total"] = sum(out.values())
+        return out
 
     def state(self):
         """(positions, velocities, densities) in the original particle order, numpy float32."""

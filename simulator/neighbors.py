@@ -98,8 +98,8 @@ class SortedCells:
     def __init__(self, grid: CellGrid, n: int, device):
         self.grid = grid
         cells = grid.dims[0] * grid.dims[1] * grid.dims[2]
-        # one count more than cells, always 0: the exclusive scan then ends with the last cell's end, n
-        self.counts = wp.empty(cells + 1, dtype=wp.int32, device=device)
+        # counted into, then scanned in place: one entry more than cells, never counted into, so that the
+        # exclusive scan ends with the last cell's end, n (4 B a cell less than counts apart)
         self.cell_start = wp.empty(cells + 1, dtype=wp.int32, device=device)
         self.cell = wp.empty(n, dtype=wp.int32, device=device)
         self.rank = wp.empty(n, dtype=wp.int32, device=device)
@@ -108,11 +108,11 @@ class SortedCells:
     def build(self, x, v, ids, x_out, v_out, ids_out, rho=None, rho_out=None):
         """Sorts x, v, ids (and rho, when given) by cell into the *_out arrays (returns True: the caller swaps
         them in)."""
-        self.counts.zero_()
+        self.cell_start.zero_()
         n = x.shape[0]
         wp.launch(count_per_cell, dim=n, device=self.device, inputs=[x, self.grid],
-                  outputs=[self.counts, self.cell, self.rank])
-        wp.utils.array_scan(self.counts, self.cell_start, inclusive=False)
+                  outputs=[self.cell_start, self.cell, self.rank])
+        wp.utils.array_scan(self.cell_start, self.cell_start, inclusive=False)  # CUB's scan works in place
         none = wp.empty(0, dtype=float, device=self.device)
         wp.launch(reorder_by_cell, dim=n, device=self.device,
                   inputs=[self.cell, self.rank, self.cell_start, x, v, ids, none if rho is None else rho],

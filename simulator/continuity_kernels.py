@@ -32,7 +32,7 @@ import functools
 import warp as wp
 
 from .sph_kernels import CellGrid, Constants, grad_w_spiky
-from .walks import Points, points_of, stencil_walk
+from .walks import WALL_REACH, Points, points_of, stencil_walk
 
 
 @wp.struct
@@ -65,13 +65,13 @@ def density_rate_kernel(method: str):
     """ρ' = ρ + (dρ/dt + δ-SPH's rate) dt, dρ_i/dt = m Σ_j (v_i − v_j) · ∇W_ij + m_b Σ_b v_i · ∇W_ib, the fluid's
     neighbours found by `method`; `diffusion` has one entry per particle, or none (δ = 0)."""
     fluid_sum = stencil_walk(compression_pair, method)
-    wall_sum = stencil_walk(wall_compression_pair, "sorted")
+    wall_sum = stencil_walk(wall_compression_pair, "sorted", WALL_REACH)
 
     @wp.kernel
     def compute_density_rate(x: wp.array(dtype=wp.vec3), v: wp.array(dtype=wp.vec3),
                              first: wp.array(dtype=wp.int32), second: wp.array(dtype=wp.int32),
                              g: CellGrid, c: Constants, wall_x: wp.array(dtype=wp.vec3),
-                             wall_start: wp.array(dtype=wp.int32), wall_end: wp.array(dtype=wp.int32),
+                             wall_start: wp.array(dtype=wp.int32), wall_end: wp.array(dtype=wp.int32), wall_grid: CellGrid,
                              rho: wp.array(dtype=float), diffusion: wp.array(dtype=float), dt: float,
                              rho_new: wp.array(dtype=float)):
         i = wp.tid()
@@ -83,7 +83,7 @@ def density_rate_kernel(method: str):
         own.total = 0.0
         fluid_rate = fluid_sum(own, xi, fluid, first, second, g, c).total
         own.total = 0.0
-        rate = c.mass * fluid_rate + c.boundary_mass * wall_sum(own, xi, samples, wall_start, wall_end, g, c).total
+        rate = c.mass * fluid_rate + c.boundary_mass * wall_sum(own, xi, samples, wall_start, wall_end, wall_grid, c).total
         if diffusion.shape[0] > 0:
             rho_new[i] = rho[i] + (rate + diffusion[i]) * dt
         else:

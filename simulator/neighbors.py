@@ -53,10 +53,10 @@ def reorder_by_cell(cell: wp.array(dtype=wp.int32), rank: wp.array(dtype=wp.int3
         rho_out[dst] = rho[i]
 
 
-def make_cell_grid(lower, upper, h: float) -> CellGrid:
-    """Cells of edge h / CELL_REACH covering the box [lower, upper] [m]."""
+def make_cell_grid(lower, upper, h: float, reach: int = CELL_REACH) -> CellGrid:
+    """Cells of edge h / reach covering the box [lower, upper] [m]."""
     g = CellGrid()
-    size = h / CELL_REACH
+    size = h / reach
     extent = np.asarray(upper, float) - np.asarray(lower, float)
     g.origin = wp.vec3(*np.asarray(lower, float))
     g.inv_size = 1.0 / size

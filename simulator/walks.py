@@ -12,8 +12,8 @@ wp.func that folds the pair over every point in the cells within reach of x_i, b
 - "linked": the paper's per-cell linked lists (head, next): a cell's points, one list per cell.
 
 Both methods take their two int32 arrays in the same places, so each pass's kernel is written once and made for
-either method (`functools.cache`: once per method). The wall samples are always sorted by the fluid's cells
-(wall.py): their walk is the "sorted" one. The pair is called through wp.static, so after code generation the
+either method (`functools.cache`: once per method). The wall samples are sorted by cells of their own, of edge h
+(wall.py, `WALL_REACH`): their walk is the "sorted" one with reach 1. The pair is called through wp.static, so after code generation the
 loop and the pair are one function body, as when every kernel wrote its loops out.
 """
 
@@ -27,6 +27,9 @@ import warp as wp
 from .cells import CELL_REACH, CellGrid, cell_index, cell_of
 
 METHODS = ("sorted", "linked")
+#: the wall samples' cells are h (reach 1), not h / 2: their cell table is 8× smaller (it was 4 B a fluid cell,
+#: 44 B a particle in dragon_box), for 2.5× the candidates a particle at a wall tests
+WALL_REACH = 1
 
 
 @wp.struct
@@ -75,9 +78,9 @@ def points_of(x: wp.array(dtype=wp.vec3), v: wp.array(dtype=wp.vec3), rho: wp.ar
     return p
 
 
-#: the support radius in cells (cells are h / CELL_REACH), squared, with a margin so that rounding never leaves out a
-#: point within h: a point a little beyond it adds exactly zero to every pair sum (the kernels vanish at h)
-REACH_SQUARED = wp.constant(float(CELL_REACH * CELL_REACH) * 1.0001)
+#: the margin on the support radius squared (in cells) so that rounding never leaves out a point within h: a point a
+#: little beyond it adds exactly zero to every pair sum (the kernels vanish at h)
+REACH_MARGIN = 1.0001
 
 
 @wp.func
@@ -93,10 +96,10 @@ def gap_in_cells(q: float, cell: int, own: int) -> float:
 
 
 @functools.cache
-def column_walk(pair, method: str):
+def column_walk(pair, method: str, reach: int = CELL_REACH):
     """wp.func (acc, xi, q, ci, cx, cy, points, first, second, g, c) -> acc: `pair` folded over the points of
     column (cx, cy) within reach of x_i: the cells along z that the ball of radius h around x_i meets, at most
-    CELL_REACH from its own cell ci (q: x_i in cell units). (first, second) are the method's arrays (the sorted
+    `reach` from its own cell ci (q: x_i in cell units; g's cells are h / reach). (first, second) are the method's arrays (the sorted
     one reads only first).
 
     Why clip: the full 5 × 5 × 5 stencil is 125 cells of (h/2)³ around a ball of 33.5; the corner columns miss the
@@ -105,6 +108,7 @@ def column_walk(pair, method: str):
     if method not in METHODS:
         raise ValueError(f"unknown neighbour method {method!r}; known: {', '.join(METHODS)}")
     linked = method == "linked"
+    reach_squared = float(reach * reach) * REACH_MARGIN
 
     @wp.func
     def column(acc: Any, xi: wp.vec3, q: wp.vec3, ci: wp.vec3i, cx: int, cy: int, points: Any,
@@ -112,11 +116,11 @@ def column_walk(pair, method: str):
         if cx >= 0 and cx < g.dims[0] and cy >= 0 and cy < g.dims[1]:
             gx = gap_in_cells(q[0], cx, ci[0])
             gy = gap_in_cells(q[1], cy, ci[1])
-            left = REACH_SQUARED - gx * gx - gy * gy
+            left = wp.static(reach_squared) - gx * gx - gy * gy
             if left > 0.0:
-                reach = wp.sqrt(left)
-                low = wp.max(wp.max(int(wp.floor(q[2] - reach)), ci[2] - CELL_REACH), 0)
-                high = wp.min(wp.min(int(wp.floor(q[2] + reach)), ci[2] + CELL_REACH), g.dims[2] - 1)
+                half = wp.sqrt(left)  # the ball's half-height over this column, in cells
+                low = wp.max(wp.max(int(wp.floor(q[2] - half)), ci[2] - wp.static(reach)), 0)
+                high = wp.min(wp.min(int(wp.floor(q[2] + half)), ci[2] + wp.static(reach)), g.dims[2] - 1)
                 # a point beyond the grid (a wall sample in the pad) may reach no cell of the column: low > high
                 if wp.static(linked):  # first: each cell's list head, second: each point's next in its cell
                     for z in range(low, high + 1):
@@ -135,18 +139,18 @@ def column_walk(pair, method: str):
 
 
 @functools.cache
-def stencil_walk(pair, method: str):
-    """wp.func (acc, xi, points, first, second, g, c) -> acc: `pair` folded over every point within reach of x_i
-    (`column_walk`), column by column (x, then y, then along z)."""
-    column = column_walk(pair, method)
+def stencil_walk(pair, method: str, reach: int = CELL_REACH):
+    """wp.func (acc, xi, points, first, second, g, c) -> acc: `pair` folded over every point within h of x_i
+    (`column_walk`), column by column (x, then y, then along z), on cells of h / reach (g's)."""
+    column = column_walk(pair, method, reach)
 
     @wp.func
     def walk(acc: Any, xi: wp.vec3, points: Any, first: wp.array(dtype=wp.int32), second: wp.array(dtype=wp.int32),
              g: CellGrid, c: Any):
         q = (xi - g.origin) * g.inv_size
         ci = cell_of(xi, g)
-        for dx in range(-CELL_REACH, CELL_REACH + 1):
-            for dy in range(-CELL_REACH, CELL_REACH + 1):
+        for dx in range(-wp.static(reach), wp.static(reach) + 1):
+            for dy in range(-wp.static(reach), wp.static(reach) + 1):
                 acc = column(acc, xi, q, ci, ci[0] + dx, ci[1] + dy, points, first, second, g, c)
         return acc
 

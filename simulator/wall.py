@@ -1,7 +1,8 @@
 """Wall samples on the device: listed and sorted by the fluid's cells once per run, their densities each step.
 
-The list is static (voxels do not move), so it is sorted once with the fluid's own counting sort; the fluid
-kernels then find the samples near a particle by the same cell ranges, whichever neighbour method the fluid uses.
+The list is static (voxels do not move), so it is sorted once with the fluid's counting sort, on cells of edge h of
+its own (walks.WALL_REACH); the fluid kernels then find the samples near a particle by those cell ranges,
+whichever neighbour method the fluid uses.
 """
 
 from __future__ import annotations
@@ -10,14 +11,17 @@ import math
 
 import warp as wp
 
+import numpy as np
+
 from . import wall_kernels as wk
-from .neighbors import SortedCells
+from .neighbors import SortedCells, make_cell_grid
+from .walks import WALL_REACH
 
 
 class WallSamples:
     """Solid voxels within h of a free voxel, as boundary particles at rest. x: (B,) centres sorted by cell [m];
-    rho: (B,) their densities [kg/m³] after `update`; start: their cell ranges in the fluid's CellGrid (cell c's
-    samples from start[c] to start[c + 1])."""
+    rho: (B,) their densities [kg/m³] after `update`; grid: their cells (edge h, walks.WALL_REACH); start: their
+    cell ranges there (cell c's samples from start[c] to start[c + 1])."""
 
     def __init__(self, field, cells, constants, h: float, device):
         self.device = device
@@ -34,7 +38,10 @@ class WallSamples:
         unsorted = wp.empty(self.count, dtype=wp.vec3, device=device)
         wp.launch(wk.gather_wall_samples, dim=voxels, device=device, inputs=[field, pad, is_sample, slot],
                   outputs=[unsorted])
-        order = SortedCells(cells, self.count, device)
+        # cells of their own, of edge h (walks.WALL_REACH), over the fluid's grid's box
+        lower = np.array(cells.origin, float)
+        self.grid = make_cell_grid(lower, lower + np.array(cells.dims, float) / cells.inv_size, h, WALL_REACH)
+        order = SortedCells(self.grid, self.count, device)
         self.x = wp.empty(self.count, dtype=wp.vec3, device=device)
         if self.count:
             # the sort carries velocities and ids along; samples have neither, so zeros go with them
@@ -50,12 +57,12 @@ class WallSamples:
         self.rho = wp.clone(self.rho_static)
 
     def ranges(self):
-        """(x, start, start): what the fluid's density kernels take (the walks' two arrays of a sorted method)."""
-        return self.x, self.start, self.start
+        """(x, start, start, grid): what the fluid's density kernels take (a sorted walk's two arrays)."""
+        return self.x, self.start, self.start, self.grid
 
     def with_density(self):
-        """(x, rho, start, start): what the fluid's acceleration kernels take."""
-        return self.x, self.rho, self.start, self.start
+        """(x, rho, start, start, grid): what the fluid's acceleration kernels take."""
+        return self.x, self.rho, self.start, self.start, self.grid
 
     def update(self, fluid_x, neighbors):
         """ρ_b of every sample for the fluid at fluid_x, found through `neighbors` (its lists are current)."""

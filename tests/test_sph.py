@@ -110,8 +110,8 @@ def list_pair(acc: Query, xq: wp.vec3, j: int, points: Listing, h: float) -> Que
     return acc
 
 
-def list_kernel(method):
-    walk = walks.stencil_walk(list_pair, method)
+def list_kernel(method, reach):
+    walk = walks.stencil_walk(list_pair, method, reach)
 
     @wp.kernel
     def list_neighbors(queries: wp.array(dtype=wp.vec3), x: wp.array(dtype=wp.vec3),
@@ -130,12 +130,12 @@ def list_kernel(method):
     return list_neighbors
 
 
-@pytest.mark.parametrize("method", ["linked", "sorted"])
-def test_neighbor_walks_find_every_point_within_h(method):
+@pytest.mark.parametrize("method, reach", [("linked", 2), ("sorted", 2), ("sorted", walks.WALL_REACH)])
+def test_neighbor_walks_find_every_point_within_h(method, reach):
     """The walks every neighbour pass is made from (walks.py) against brute force: particles inside the grid, on
     its faces and corners, beyond it (cell_of clamps them into the edge cells), and query points up to 1.5 h
     beyond the grid, as wall samples in the solid pad are (the clipped stencil must neither miss a point nor read
-    outside the lists)."""
+    outside the lists). Reach 2 is the fluid's cells (h / 2), walks.WALL_REACH the wall samples' (h)."""
     rng = np.random.default_rng(7)
     n, h = 1500, 0.1
     lower, upper = np.zeros(3), np.array([1.0, 0.6, 0.45])
@@ -144,7 +144,7 @@ def test_neighbor_walks_find_every_point_within_h(method):
     pts[20:40] = 0.0
     pts[40:80] = rng.random((40, 3)) * (upper + 0.1 * h) - 0.05 * h  # a little beyond the faces
     queries_outside = rng.random((400, 3)) * (upper + 3 * h) - 1.5 * h
-    grid = make_cell_grid(lower, upper, h)
+    grid = make_cell_grid(lower, upper, h, reach)
     structure = make_neighbors(method, grid, n, "cpu")
     x = wp.array(pts.astype(np.float32), dtype=wp.vec3, device="cpu")
     v = wp.zeros(n, dtype=wp.vec3, device="cpu")
@@ -157,7 +157,7 @@ def test_neighbor_walks_find_every_point_within_h(method):
     out = wp.full((len(queries), 200), -1, dtype=wp.int32, device="cpu")
     visited = wp.full((len(queries), 400), -1, dtype=wp.int32, device="cpu")
     count = wp.zeros(len(queries), dtype=wp.int32, device="cpu")
-    wp.launch(list_kernel(method), dim=len(queries), device="cpu",
+    wp.launch(list_kernel(method, reach), dim=len(queries), device="cpu",
               inputs=[wp.array(queries.astype(np.float32), dtype=wp.vec3, device="cpu"), xs, *structure.arrays(),
                       grid, h], outputs=[out, visited, count])
     found, seen = out.numpy(), visited.numpy()
@@ -173,8 +173,8 @@ def test_neighbor_walks_find_every_point_within_h(method):
         # and it reads nothing beyond the query's stencil (no list of a cell it did not mean to walk)
         visits = seen[i][seen[i] >= 0]
         assert np.all(visits < n), f"query {i} read point indices beyond the lists"
-        reach = np.abs(point_cells[visits] - cell(queries[i])).max(initial=0)
-        assert reach <= 2, f"query {i} at {queries[i]} walked a cell {reach} cells from its own"
+        far = np.abs(point_cells[visits] - cell(queries[i])).max(initial=0)
+        assert far <= reach, f"query {i} at {queries[i]} walked a cell {far} cells from its own"
     assert count.numpy().max() < 200
     if reordered:
         assert sorted(order.tolist()) == list(range(n))

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Issue 17: this tree (generated, clipped neighbour walks, fused passes: 45567ff, 9f2719e) against ab08b2c (hand-written walks),
+# Issue 17: this tree (generated, clipped walks, fused passes, smaller cell tables: 45567ff …) against ab08b2c (hand-written walks),
 # same card, same call, measured by the same scripts; then the leftovers of issues 16 and 15 (gpu_resume.sh's list).
 #
 # Staging, from the project root:

@@ -30,22 +30,21 @@ def push_to_cell_lists(x: wp.array(dtype=wp.vec3), g: CellGrid, head: wp.array(d
 
 @wp.kernel
 def count_per_cell(x: wp.array(dtype=wp.vec3), g: CellGrid, counts: wp.array(dtype=wp.int32),
-                   cell: wp.array(dtype=wp.int32), rank: wp.array(dtype=wp.int32)):
+                   rank: wp.array(dtype=wp.int32)):
     i = wp.tid()
-    c = cell_index(cell_of(x[i], g), g)
-    cell[i] = c
-    rank[i] = wp.atomic_add(counts, c, 1)
+    rank[i] = wp.atomic_add(counts, cell_index(cell_of(x[i], g), g), 1)
 
 
 @wp.kernel
-def reorder_by_cell(cell: wp.array(dtype=wp.int32), rank: wp.array(dtype=wp.int32),
+def reorder_by_cell(g: CellGrid, rank: wp.array(dtype=wp.int32),
                     cell_start: wp.array(dtype=wp.int32), x: wp.array(dtype=wp.vec3), v: wp.array(dtype=wp.vec3),
                     ids: wp.array(dtype=wp.int32), rho: wp.array(dtype=float), x_out: wp.array(dtype=wp.vec3),
                     v_out: wp.array(dtype=wp.vec3), ids_out: wp.array(dtype=wp.int32),
                     rho_out: wp.array(dtype=float)):
-    """The state to its slot by cell; `rho` too when it has entries (a carried density: the continuity's)."""
+    """The state to its slot by cell; `rho` too when it has entries (a carried density: the continuity's). The
+    cell is found again rather than kept from `count_per_cell` (4 B a particle less, for a few flops)."""
     i = wp.tid()
-    dst = cell_start[cell[i]] + rank[i]
+    dst = cell_start[cell_index(cell_of(x[i], g), g)] + rank[i]
     x_out[dst] = x[i]
     v_out[dst] = v[i]
     ids_out[dst] = ids[i]
@@ -101,7 +100,6 @@ class SortedCells:
         # counted into, then scanned in place: one entry more than cells, never counted into, so that the
         # exclusive scan ends with the last cell's end, n (4 B a cell less than counts apart)
         self.cell_start = wp.empty(cells + 1, dtype=wp.int32, device=device)
-        self.cell = wp.empty(n, dtype=wp.int32, device=device)
         self.rank = wp.empty(n, dtype=wp.int32, device=device)
         self.device = device
 
@@ -111,11 +109,11 @@ class SortedCells:
         self.cell_start.zero_()
         n = x.shape[0]
         wp.launch(count_per_cell, dim=n, device=self.device, inputs=[x, self.grid],
-                  outputs=[self.cell_start, self.cell, self.rank])
+                  outputs=[self.cell_start, self.rank])
         wp.utils.array_scan(self.cell_start, self.cell_start, inclusive=False)  # CUB's scan works in place
         none = wp.empty(0, dtype=float, device=self.device)
         wp.launch(reorder_by_cell, dim=n, device=self.device,
-                  inputs=[self.cell, self.rank, self.cell_start, x, v, ids, none if rho is None else rho],
+                  inputs=[self.grid, self.rank, self.cell_start, x, v, ids, none if rho is None else rho],
                   outputs=[x_out, v_out, ids_out, none if rho_out is None else rho_out])
         return True
 

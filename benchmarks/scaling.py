@@ -119,7 +119,14 @@ def main():
     print(f"{'particles':>12} {'set-up s':>9} {'ms/step':>9} {'particle-steps/s':>17} {'B/particle':>11}")
     with tempfile.TemporaryDirectory() as tmp:
         for size in (float(s) for s in args.sizes.split(",")):
-            row = dict(measure(scaled_scene(Path(tmp), size), device, Path(tmp) / "cache", args.seconds), size=size)
+            try:
+                row = dict(measure(scaled_scene(Path(tmp), size), device, Path(tmp) / "cache", args.seconds),
+                           size=size)
+            except Exception as error:  # out of memory, or a limit: say so in the report, keep the sizes before
+                report["failed"] = {"size": size, "error": f"{type(error).__name__}: {error}"}
+                out.write_text(json.dumps(report, indent=2) + "\n")
+                print(f"size {size:g} failed: {report['failed']['error']}")
+                break
             report["rows"].append(row)
             report["slope_from_1M"] = slope_from(report["rows"])
             out.write_text(json.dumps(report, indent=2) + "\n")

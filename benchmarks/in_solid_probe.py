@@ -43,7 +43,7 @@ def inside(solver) -> list:
     """Slots of the current state whose position is in a solid voxel (at most 16)."""
     count = wp.zeros(1, dtype=wp.int32, device=solver.device)
     which = wp.zeros(16, dtype=wp.int32, device=solver.device)
-    wp.launch(find_inside, dim=solver.n, device=solver.device, inputs=[solver.x[solver.cur], solver.field],
+    wp.launch(find_inside, dim=solver.n, device=solver.device, inputs=[solver.fluid.x, solver.field],
               outputs=[count, which])
     return which.numpy()[:min(int(count.numpy()[0]), 16)].tolist()
 
@@ -59,7 +59,7 @@ def by_frames(setup, frames, report):
         slots = inside(solver)
         rescued = solver.diagnostics()["rescued"]
         if slots or rescued:
-            x = solver.x[solver.cur].numpy()[slots]
+            x = solver.fluid.x.numpy()[slots]
             report["events"].append({"frame": frame, "slots": slots, "x": x.tolist(), "rescued": rescued,
                                      "voxel": voxel_coordinates(x, setup.grid)})
 
@@ -70,18 +70,18 @@ def by_steps(setup, frames, report):
         if solver.steps_done:
             solver._measure_gradient()  # once a frame, as advance() does
         for step in range(setup.substeps):
-            before = [a.numpy().copy() for a in (solver.x[solver.cur], solver.v[solver.cur], solver.ids[0])]
+            before = [a.numpy().copy() for a in (solver.fluid.x, solver.fluid.v, solver.fluid.ids)]
             solver._step(setup.dt)
             slots = inside(solver)
             if not slots:
                 continue
-            ids = solver.ids[0].numpy()[slots]
+            ids = solver.fluid.ids.numpy()[slots]
             previous = [int(np.nonzero(before[2] == i)[0][0]) for i in ids]
-            x, x0 = solver.x[solver.cur].numpy()[slots], before[0][previous]
+            x, x0 = solver.fluid.x.numpy()[slots], before[0][previous]
             cells = np.floor(voxel_coordinates(x, setup.grid)).astype(int)
             report["events"].append({
                 "frame": frame, "step": step, "ids": ids.tolist(), "x": x.tolist(), "x_before": x0.tolist(),
-                "v": solver.v[solver.cur].numpy()[slots].tolist(), "v_before": before[1][previous].tolist(),
+                "v": solver.fluid.v.numpy()[slots].tolist(), "v_before": before[1][previous].tolist(),
                 "voxel": voxel_coordinates(x, setup.grid), "voxel_before": voxel_coordinates(x0, setup.grid),
                 "solid_around": [solid[c[0] - 1:c[0] + 2, c[1] - 1:c[1] + 2, c[2] - 1:c[2] + 2].tolist() for c in cells]})
             if len(report["events"]) >= 3:

@@ -5,6 +5,7 @@ State lives on the device between frames; the host reads it only when a frame is
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -102,6 +103,18 @@ def make_voxel_field(solid_packed: np.ndarray, shape, origin, voxel_size: float,
     return f
 
 
+@dataclasses.dataclass
+class State:
+    """One buffer of the fluid on the device, slot by slot: positions x [m], velocities v [m/s], ids (the original
+    index of the particle in each slot) and densities rho [kg/m³]: the continuity's, carried with the state; the
+    summation's, one array both buffers share, recomputed each step."""
+
+    x: wp.array
+    v: wp.array
+    ids: wp.array
+    rho: wp.array
+
+
 class Solver:
     """SPH fluid against a voxel field.
 
@@ -125,18 +138,18 @@ class Solver:
         self.cells = make_cell_grid(domain[0], domain[1], params.h)
         self.wall = WallSamples(self.field, self.cells, self.constants, params.h, dev)
         self.neighbors = make_neighbors(neighbors, self.cells, self.n, dev)
-        x = np.asarray(positions, np.float32)
-        v = np.asarray(velocities, np.float32)
-        self.x = [wp.array(x, dtype=wp.vec3, device=dev), wp.empty(self.n, dtype=wp.vec3, device=dev)]
-        self.v = [wp.array(v, dtype=wp.vec3, device=dev), wp.empty(self.n, dtype=wp.vec3, device=dev)]
-        self.ids = [wp.array(np.arange(self.n, dtype=np.int32), device=dev), wp.empty(self.n, dtype=wp.int32, device=dev)]
-        # summation: one density array, recomputed each step; continuity: carried with the state (a buffer per
-        # state buffer, starting at ρ0) and integrated
+        # two buffers: `fluid` holds the state, `scratch` takes a step's output (or the sort's copy) and then
+        # swaps with it; `listed` is the one the neighbour lists were last built for. The continuity density is
+        # carried per buffer (starting at ρ0, or `densities`); the summation's is one array both share.
         self.continuity = params.density == "continuity"
-        self.rho_buf = [wp.full(self.n, params.rest_density, dtype=float, device=dev) for _ in range(1 + self.continuity)]
+        rho = [wp.full(self.n, params.rest_density, dtype=float, device=dev) for _ in range(1 + self.continuity)]
         if densities is not None and self.continuity:  # the start's densities (N,) [kg/m³]; default ρ0
-            self.rho_buf[0].assign(np.asarray(densities, np.float32))
-        self.rho = self.rho_buf[0]
+            rho[0].assign(np.asarray(densities, np.float32))
+        self.fluid = State(wp.array(np.asarray(positions, np.float32), dtype=wp.vec3, device=dev),
+                           wp.array(np.asarray(velocities, np.float32), dtype=wp.vec3, device=dev),
+                           wp.array(np.arange(self.n, dtype=np.int32), device=dev), rho[0])
+        self.scratch = State(wp.empty(self.n, dtype=wp.vec3, device=dev), wp.empty(self.n, dtype=wp.vec3, device=dev),
+                             wp.empty(self.n, dtype=wp.int32, device=dev), rho[-1])
         # δ-SPH's share of the rate, from the acceleration pass (none when δ = 0)
         self.diffusion = wp.zeros(self.n if self.continuity and params.density_diffusion > 0 else 0, dtype=float,
                                   device=dev)
@@ -148,68 +161,69 @@ class Solver:
         g = np.asarray(params.gravity, float)
         # the domain's lowest point along gravity: potential energy is counted from there
         self.floor = min(float(-np.dot(corner, g)) for corner in box_corners(*domain)) / max(float(np.linalg.norm(g)), 1e-30)
-        self.cur = 0  # which of the two buffers holds the state
-        self._ids_home = self.ids[0]  # the sort swaps the id arrays every step: which one is ids[0] names a state
-        self._graphs = {}  # (dt, starting buffers) -> (graph or None, buffer its last step listed)
+        self._graphs = {}  # (dt, starting buffers) -> (graph or None, the buffer its last step listed)
         self.steps_done = 0
         self.observers = None  # probes, gauges, forces (observe.Observers): sampled at the start of each step
         self._update_density()
 
-    def _neighbors_and_density(self):
-        """Neighbour lists and densities (fluid and wall samples) of the current state; returns the buffer index
-        holding it."""
-        a, b = self.cur, 1 - self.cur
-        # ids[0] always holds the original index of each slot of the current state
-        carried = (self.rho_buf[a], self.rho_buf[b]) if self.continuity else (None, None)
-        if self.neighbors.build(self.x[a], self.v[a], self.ids[0], self.x[b], self.v[b], self.ids[1], *carried):
-            a = b  # the sorted state is in b now
-            self.ids[0], self.ids[1] = self.ids[1], self.ids[0]
-        lists = self.neighbors.arrays()
-        if self.continuity:
-            self.rho = self.rho_buf[a]
-        else:
+    @property
+    def rho(self) -> wp.array:
+        """The current densities (N,) [kg/m³], slot by slot."""
+        return self.fluid.rho
+
+    def _neighbors_and_density(self) -> State:
+        """Neighbour lists and densities (fluid and wall samples) of the current state, which the sort (when the
+        method reorders) first copies into the scratch buffer by cell: that copy is the state then. Returns it."""
+        s, spare = self.fluid, self.scratch
+        carried = (s.rho, spare.rho) if self.continuity else (None, None)
+        if self.neighbors.build(s.x, s.v, s.ids, spare.x, spare.v, spare.ids, *carried):
+            self.fluid, self.scratch = spare, s
+        s = self.fluid
+        if not self.continuity:
             wp.launch(sk.density_kernel(self.neighbors.name), dim=self.n, device=self.device,
-                      inputs=[self.x[a], *lists, self.cells, self.constants, *self.wall.ranges()], outputs=[self.rho])
-        self.wall.update(self.x[a], self.neighbors)
-        self.listed = a  # the buffer the neighbour lists were built for
-        return a
+                      inputs=[s.x, *self.neighbors.arrays(), self.cells, self.constants, *self.wall.ranges()],
+                      outputs=[s.rho])
+        self.wall.update(s.x, self.neighbors)
+        self.listed = s
+        return s
 
     def _update_density(self):
         """Densities of the initial state, so that frame 0's diagnostics are real, and the gradient correction
         measured on it."""
-        self.cur = self._neighbors_and_density()
+        self._neighbors_and_density()
         self._measure_gradient()
 
     def _measure_gradient(self):
         """The gradient correction on the positions the neighbour lists were built for (the start of the last
         step, whose buffer no later step has overwritten yet)."""
-        self.gradient.measure(self.x[self.listed], self.neighbors, self.cells, self.wall)
+        self.gradient.measure(self.listed.x, self.neighbors, self.cells, self.wall)
 
-    # one step: neighbours, densities, forces and kick-drift, collision, the density's rate
     def _step(self, dt: float):
+        """One step from `fluid` into `scratch`, which then swap: neighbours and densities, forces and
+        kick-drift, collision, the density's rate."""
         dev, n, c, g = self.device, self.n, self.constants, self.cells
-        a = self._neighbors_and_density()
-        b = 1 - a
+        src = self._neighbors_and_density()
+        dst = self.scratch
         if self.observers is not None:  # the state this step starts from, its lists and densities fresh
-            self.observers.sample(self.x[a], self.v[a], self.rho, self.neighbors, self.gradient.scale)
+            self.observers.sample(src.x, src.v, src.rho, self.neighbors, self.gradient.scale)
         lists = self.neighbors.arrays()
         wp.launch(sk.acceleration_kernel(self.neighbors.name), dim=n, device=dev,
-                  inputs=[self.x[a], self.v[a], self.rho, *lists, g, c, *self.wall.with_density(), self.gradient.scale,
-                          dt], outputs=[self.diffusion, self.x[b], self.v[b]])
+                  inputs=[src.x, src.v, src.rho, *lists, g, c, *self.wall.with_density(), self.gradient.scale, dt],
+                  outputs=[self.diffusion, dst.x, dst.v])
         if self.collision == "swept":
-            wp.launch(ck.collide, dim=n, device=dev, inputs=[self.x[a], self.x[b], self.v[b], dt, self.field],
+            wp.launch(ck.collide, dim=n, device=dev, inputs=[src.x, dst.x, dst.v, dt, self.field],
                       outputs=[self.contacts])
         elif self.collision == "point":
-            wp.launch(ck.point_sample_collide, dim=n, device=dev, inputs=[self.x[b], self.x[a], self.v[b], self.field],
+            wp.launch(ck.point_sample_collide, dim=n, device=dev, inputs=[dst.x, src.x, dst.v, self.field],
                       outputs=[self.contacts])
         if self.continuity:  # with the velocities after the kick (continuity_kernels.py says why)
             wp.launch(dk.density_rate_kernel(self.neighbors.name), dim=n, device=dev,
-                      inputs=[self.x[a], self.v[b], *lists, g, c, *self.wall.ranges(), self.rho_buf[a], self.diffusion,
-                              dt], outputs=[self.rho_buf[b]])
-            self.rho = self.rho_buf[b]
+                      inputs=[src.x, dst.v, *lists, g, c, *self.wall.ranges(), src.rho, self.diffusion, dt],
+                      outputs=[dst.rho])
         if self.observers is not None:
             self.observers.tick()
-        self.cur = b
+        dst.ids, src.ids = src.ids, dst.ids  # slot k of the new state holds the particle slot k held
+        self.fluid, self.scratch = dst, src
 
     def _pair(self, dt: float):
         """Two steps: every buffer is back where it started, so a CUDA graph of them can be replayed."""
@@ -224,9 +238,9 @@ class Solver:
             self.observers.begin(self.steps_done)
         pairs, odd = divmod(steps, 2)
         if pairs and use_graph and self.device.is_cuda:
-            # a graph replays the buffers it was captured on, and an odd step leaves the state in others: with
+            # a graph replays the arrays it was captured on, and an odd step leaves the state in others: with
             # linked lists the state's buffer flips every step, with the sort the two id arrays swap
-            key = (dt, self.cur, self.ids[0] is self._ids_home)
+            key = (dt, id(self.fluid), id(self.fluid.ids))
             if key not in self._graphs:
                 self._graphs[key] = (self._capture(dt), self.listed)
             graph, listed = self._graphs[key]
@@ -246,22 +260,22 @@ class Solver:
     def _capture(self, dt: float):
         # capturing records the launches without running them, but the Python side of the two steps runs: a pair
         # brings it back to where it started, a capture that fails half-way must be undone
-        saved = (self.cur, self.listed, self.rho, list(self.ids))
+        saved = (self.fluid, self.scratch, self.listed, self.fluid.ids, self.scratch.ids)
         try:
             with wp.ScopedCapture(device=self.device) as capture:
                 self._pair(dt)
             return capture.graph
         except Exception:  # capture unsupported here (driver, allocator): plain launches work the same
-            self.cur, self.listed, self.rho, self.ids = saved
+            self.fluid, self.scratch, self.listed, self.fluid.ids, self.scratch.ids = saved
             return None
 
     def sample_now(self) -> None:
         """Sample the observers on the current state without stepping (the run's last state, or a stored frame
         loaded by `load_state`): a frame of one sample at step `steps_done`."""
         self.observers.begin(self.steps_done)
-        self.cur = self._neighbors_and_density()
+        s = self._neighbors_and_density()
         self._measure_gradient()
-        self.observers.sample(self.x[self.cur], self.v[self.cur], self.rho, self.neighbors, self.gradient.scale)
+        self.observers.sample(s.x, s.v, s.rho, self.neighbors, self.gradient.scale)
 
     def load_state(self, positions, velocities, densities, steps_done: int, order=None,
                    gradient_scale: float | None = None) -> None:
@@ -274,12 +288,11 @@ class Solver:
         With both, the next steps repeat the uninterrupted run's (bit for bit on the CPU); without, the next
         build sorts the state anew and the correction is measured on it."""
         order = np.arange(self.n, dtype=np.int32) if order is None else np.asarray(order, np.int32)
-        self.x[self.cur].assign(np.asarray(positions, np.float32)[order])
-        self.v[self.cur].assign(np.asarray(velocities, np.float32)[order])
-        self.ids[0].assign(order)
+        self.fluid.x.assign(np.asarray(positions, np.float32)[order])
+        self.fluid.v.assign(np.asarray(velocities, np.float32)[order])
+        self.fluid.ids.assign(order)
         if self.continuity:
-            self.rho_buf[self.cur].assign(np.asarray(densities, np.float32)[order])
-            self.rho = self.rho_buf[self.cur]
+            self.fluid.rho.assign(np.asarray(densities, np.float32)[order])
         self.steps_done = steps_done
         if gradient_scale is None:
             self._update_density()
@@ -288,7 +301,7 @@ class Solver:
 
     def solver_order(self) -> np.ndarray:
         """(N,) int32: the original index of the particle in each slot of the current state."""
-        return self.ids[0].numpy() if self.neighbors.reorders else np.arange(self.n, dtype=np.int32)
+        return self.fluid.ids.numpy() if self.neighbors.reorders else np.arange(self.n, dtype=np.int32)
 
     @property
     def replays_graphs(self) -> bool:
@@ -303,11 +316,11 @@ class Solver:
         self.diag_float.zero_()
         self.diag_int.zero_()
         wp.launch(frame_diagnostics, dim=self.n, device=self.device,
-                  inputs=[self.x[self.cur], self.v[self.cur], self.rho, self.params.rest_density, self.field],
+                  inputs=[self.fluid.x, self.fluid.v, self.rho, self.params.rest_density, self.field],
                   outputs=[self.diag_float, self.diag_int])
         self.energy.zero_()
         wp.launch(ek.sum_fluid_energy, dim=self.n, device=self.device,
-                  inputs=[self.x[self.cur], self.v[self.cur], self.rho, self.constants, self.floor, self.gradient.scale],
+                  inputs=[self.fluid.x, self.fluid.v, self.rho, self.constants, self.floor, self.gradient.scale],
                   outputs=[self.energy])
         wp.launch(ek.sum_wall_energy, dim=self.wall.count, device=self.device,
                   inputs=[self.wall.rho, self.constants, self.gradient.scale], outputs=[self.energy])
@@ -339,7 +352,7 @@ class Solver:
     def state(self):
         """(positions, velocities, densities) in the original particle order, numpy float32."""
         order = np.argsort(self.solver_order())
-        x = self.x[self.cur].numpy()[order]
-        v = self.v[self.cur].numpy()[order]
+        x = self.fluid.x.numpy()[order]
+        v = self.fluid.v.numpy()[order]
         rho = self.rho.numpy()
         return x, v, rho[order]

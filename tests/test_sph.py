@@ -245,7 +245,7 @@ def test_gradient_calibration_reproduces_the_lattice_value_and_skips_the_surface
     solver._measure_gradient()
     measured = solver.gradient.value()
     assert measured == pytest.approx(scale, rel=1e-4), f"calibrated {measured}, lattice value {scale}"
-    order = solver.ids[0].numpy() if solver.neighbors.reorders else np.arange(solver.n)
+    order = solver.fluid.ids.numpy() if solver.neighbors.reorders else np.arange(solver.n)
     trace = np.empty(solver.n)
     trace[order] = solver.gradient.trace.numpy()
     inside = np.min(np.minimum(x - 0.1, 0.26 - x), axis=1)  # distance to the block's faces

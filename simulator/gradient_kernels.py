@@ -74,7 +74,7 @@ def trace_kernel(method: str):
     fluid_sums = stencil_walk(support_sums_pair, method)
     wall_sums = stencil_walk(support_sums_pair, "sorted", WALL_REACH)
 
-    @wp.kernel
+    @wp.kernel(module="unique")
     def measure_trace(x: wp.array(dtype=wp.vec3), first: wp.array(dtype=wp.int32), second: wp.array(dtype=wp.int32),
                       g: CellGrid, c: Constants, wall_x: wp.array(dtype=wp.vec3), wall_start: wp.array(dtype=wp.int32),
                       wall_end: wp.array(dtype=wp.int32), wall_grid: CellGrid, trace: wp.array(dtype=float)):

@@ -103,7 +103,7 @@ def fluid_sums_kernel(method: str):
     start at 0, the reading kernel resets them). The fluid's particles found by `method`."""
     column_sums = column_walk(probe_pair, method)
 
-    @wp.kernel
+    @wp.kernel(module="unique")
     def accumulate_fluid_sums(points: wp.array(dtype=wp.vec3), x: wp.array(dtype=wp.vec3),
                               v: wp.array(dtype=wp.vec3), rho: wp.array(dtype=float),
                               first: wp.array(dtype=wp.int32), second: wp.array(dtype=wp.int32),
@@ -212,7 +212,7 @@ def wall_forces_kernel(method: str):
     (tests). The fluid's particles found by `method`."""
     fluid_sums = stencil_walk(push_pair, method)
 
-    @wp.kernel
+    @wp.kernel(module="unique")
     def sample_wall_forces(wall_x: wp.array(dtype=wp.vec3), wall_rho: wp.array(dtype=float),
                            x: wp.array(dtype=wp.vec3), v: wp.array(dtype=wp.vec3), rho: wp.array(dtype=float),
                            first: wp.array(dtype=wp.int32), second: wp.array(dtype=wp.int32), g: CellGrid,

@@ -14,7 +14,9 @@ wp.func that folds the pair over every point in the cells within reach of x_i, b
 Both methods take their two int32 arrays in the same places, so each pass's kernel is written once and made for
 either method (`functools.cache`: once per method). The wall samples are sorted by cells of their own, of edge h
 (wall.py, `WALL_REACH`): their walk is the "sorted" one with reach 1. The pair is called through wp.static, so after code generation the
-loop and the pair are one function body, as when every kernel wrote its loops out.
+loop and the pair are one function body, as when every kernel wrote its loops out. Each kernel made so is a
+module of its own (`module="unique"`): in its defining module, every kernel made later would change that module's
+hash, so it would be compiled again with all the others (CPU: seconds each time; CUDA: tens of seconds).
 """
 
 from __future__ import annotations

@@ -47,13 +47,15 @@ def frame_diagnostics(x: wp.array(dtype=wp.vec3), v: wp.array(dtype=wp.vec3), rh
         wp.atomic_add(out_int, 0, 1)
 
 
-def held_arrays(owner):
-    """The Warp arrays an object holds in its attributes, directly or in a list or tuple (each once)."""
+def held_arrays(*owners):
+    """The Warp arrays the objects hold in their attributes, directly or in a list or tuple (each once: the two
+    buffers of the summation density share one)."""
     seen = {}
-    for value in vars(owner).values():
-        for item in value if isinstance(value, (list, tuple)) else (value,):
-            if isinstance(item, wp.array):
-                seen[id(item)] = item
+    for owner in owners:
+        for value in vars(owner).values():
+            for item in value if isinstance(value, (list, tuple)) else (value,):
+                if isinstance(item, wp.array):
+                    seen[id(item)] = item
     return list(seen.values())
 
 
@@ -342,9 +344,9 @@ class Solver:
         """Bytes of memory the solver's arrays hold on its device, by part: the particles' (state, densities,
         scratch), the neighbour search's (per cell and per particle), the wall samples', the gradient
         measurement's, the voxel field's. Benchmarks report the total per particle (issue 17: ≤ 100 B)."""
-        parts = {"particles": self, "neighbours": self.neighbors, "wall_samples": self.wall,
-                 "gradient": self.gradient}
-        out = {name: sum(array_bytes(a) for a in held_arrays(owner)) for name, owner in parts.items()}
+        parts = {"particles": (self, self.fluid, self.scratch), "neighbours": (self.neighbors,),
+                 "wall_samples": (self.wall,), "gradient": (self.gradient,)}
+        out = {name: sum(array_bytes(a) for a in held_arrays(*owners)) for name, owners in parts.items()}
         out["voxels"] = array_bytes(self.field.bits)
         out["total"] = sum(out.values())
         return out

@@ -296,3 +296,16 @@ def test_an_existing_run_is_kept_set_overrides_a_key_and_a_log_sees_progress(tmp
     assert replaced.exit_code == 0 and "frame 1/2" not in replaced.output, replaced.output
     bad = CliRunner().invoke(main, args + ["--overwrite", "--set", "physics.viscosty=1"])
     assert bad.exit_code == 6 and "physics.viscosty" in bad.output and "Traceback" not in bad.output, bad.output
+
+
+def test_the_solver_holds_what_issue_17_counted(tmp_path):
+    """Memory per particle at the defaults (benchmarks/README, issue 17): the particles' arrays are 68 B (two state
+    buffers, ids, carried densities, δ-SPH's rate), the sort 4 B a particle and 4 B a cell; an array added to the
+    step shows here first."""
+    solver = prepare(SCENES / "dam_break.toml", device="cpu", cache_directory=tmp_path).solver
+    held, n = solver.device_bytes(), solver.n
+    cells = solver.cells.dims[0] * solver.cells.dims[1] * solver.cells.dims[2]
+    # and a few counters of the frame's diagnostics (contacts, speeds, energies: 56 B)
+    assert 68 * n <= held["particles"] <= 68 * n + 256, f"{held['particles'] / n:.1f} B a particle, 68 counted"
+    assert held["neighbours"] == 4 * n + 4 * (cells + 1), f"{held['neighbours'] / n:.1f} B a particle"
+    assert held["total"] == sum(v for k, v in held.items() if k != "total")

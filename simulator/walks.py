@@ -13,9 +13,9 @@ wp.func that folds the pair over every point in the cells within reach of x_i, b
 
 Both methods take their two int32 arrays in the same places, so each pass's kernel is written once and made for
 either method (`functools.cache`: once per method). The wall samples are sorted by cells of their own, of edge h
-(wall.py, `WALL_REACH`): their walk is the "sorted" one with reach 1. The pair is called through wp.static, so after code generation the
-loop and the pair are one function body, as when every kernel wrote its loops out. Each kernel made so is a
-module of its own (`module="unique"`): in its defining module, every kernel made later would change that module's
+(wall.py, `WALL_REACH`): their walk is the "sorted" one with reach 1. The pair is called through wp.static, so
+after code generation the loop and the pair are one function body, as when every kernel wrote its loops out.
+Each kernel made so is a module of its own (`module="unique"`): in its defining module, every kernel made later would change that module's
 hash, so it would be compiled again with all the others (CPU: seconds each time; CUDA: tens of seconds).
 """
 
@@ -101,8 +101,8 @@ def gap_in_cells(q: float, cell: int, own: int) -> float:
 def column_walk(pair, method: str, reach: int = CELL_REACH):
     """wp.func (acc, xi, q, ci, cx, cy, points, first, second, g, c) -> acc: `pair` folded over the points of
     column (cx, cy) within reach of x_i: the cells along z that the ball of radius h around x_i meets, at most
-    `reach` from its own cell ci (q: x_i in cell units; g's cells are h / reach). (first, second) are the method's arrays (the sorted
-    one reads only first).
+    `reach` from its own cell ci (q: x_i in cell units; g's cells are h / reach). (first, second) are the method's
+    arrays (the sorted one reads only first).
 
     Why clip: the full 5 × 5 × 5 stencil is 125 cells of (h/2)³ around a ball of 33.5; the corner columns miss the
     ball and the others need fewer cells along z: 84 cells on average, and every pair visited reads its

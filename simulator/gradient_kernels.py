@@ -77,7 +77,8 @@ def trace_kernel(method: str):
     @wp.kernel(module="unique")
     def measure_trace(x: wp.array(dtype=wp.vec3), first: wp.array(dtype=wp.int32), second: wp.array(dtype=wp.int32),
                       g: CellGrid, c: Constants, wall_x: wp.array(dtype=wp.vec3), wall_start: wp.array(dtype=wp.int32),
-                      wall_end: wp.array(dtype=wp.int32), wall_grid: CellGrid, trace: wp.array(dtype=float)):
+                      wall_end: wp.array(dtype=wp.int32), wall_grid: CellGrid,
+                      trace: wp.array(dtype=float)):
         i = wp.tid()
         xi = x[i]
         fluid = points_of(x)

@@ -173,7 +173,8 @@ def density_kernel(method: str):
     def compute_density(x: wp.array(dtype=wp.vec3), first: wp.array(dtype=wp.int32),
                         second: wp.array(dtype=wp.int32), g: CellGrid, c: Constants,
                         wall_x: wp.array(dtype=wp.vec3), wall_start: wp.array(dtype=wp.int32),
-                        wall_end: wp.array(dtype=wp.int32), wall_grid: CellGrid, rho: wp.array(dtype=float)):
+                        wall_end: wp.array(dtype=wp.int32), wall_grid: CellGrid,
+                        rho: wp.array(dtype=float)):
         i = wp.tid()
         xi = x[i]
         fluid = points_of(x)
@@ -306,7 +307,8 @@ def acceleration_kernel(method: str):
     def compute_acceleration(x: wp.array(dtype=wp.vec3), v: wp.array(dtype=wp.vec3), rho: wp.array(dtype=float),
                              first: wp.array(dtype=wp.int32), second: wp.array(dtype=wp.int32), g: CellGrid,
                              c: Constants, wall_x: wp.array(dtype=wp.vec3), wall_rho: wp.array(dtype=float),
-                             wall_start: wp.array(dtype=wp.int32), wall_end: wp.array(dtype=wp.int32), wall_grid: CellGrid,
+                             wall_start: wp.array(dtype=wp.int32), wall_end: wp.array(dtype=wp.int32),
+                             wall_grid: CellGrid,
                              pressure_scale: wp.array(dtype=float), dt: float, diffusion: wp.array(dtype=float),
                              x_new: wp.array(dtype=wp.vec3), v_new: wp.array(dtype=wp.vec3)):
         i = wp.tid()

@@ -10,6 +10,7 @@ count per pair and step, as DualSPHysics and TNL::SPH figures count them).
     python benchmarks/step_breakdown.py --device cuda
     python benchmarks/step_breakdown.py --device cuda --sizes 1,16,64
     python benchmarks/step_breakdown.py --device cuda --smoothing-ratio 4      # support 4 spacings, as DualSPHysics
+    python benchmarks/step_breakdown.py --device cuda --fast-math --max-registers 64   # compiler options' worth
 
 Writes benchmarks/results/step-breakdown-<device>.json and prints a table per size.
 """
@@ -32,6 +33,7 @@ from common import ROOT  # noqa: E402  (puts the repository on sys.path, quiets 
 import warp as wp  # noqa: E402
 
 from simulate_bench import scaled_scene  # noqa: E402
+from simulator import walks  # noqa: E402
 from simulator.run import prepare  # noqa: E402
 
 
@@ -88,8 +90,14 @@ def main():
     parser.add_argument("--sizes", default="1,16", help="multiples of dragon_box's 65,536 particles")
     parser.add_argument("--steps", type=int, default=100)
     parser.add_argument("--smoothing-ratio", type=float, default=None, help="h over the spacing (default: the scene's, 2)")
+    parser.add_argument("--fast-math", action="store_true", help="compile the neighbour kernels with fast math")
+    parser.add_argument("--max-registers", type=int, default=None, help="cap the neighbour kernels' registers")
     parser.add_argument("--out", type=Path, default=None)
     args = parser.parse_args()
+    if args.fast_math:  # the settings hold for every kernel made after this (they are made at the first set-up)
+        walks.KERNEL_SETTINGS["module_options"] = {"fast_math": True}
+    if args.max_registers:
+        walks.KERNEL_SETTINGS["cuda_max_registers"] = args.max_registers
     wp.init()
     device = wp.get_device(args.device).alias
     rows = []
@@ -110,7 +118,10 @@ def main():
     dev = wp.get_device(device)
     report = {"device": device, "card": dev.name, "host": platform.node(), "warp": wp.__version__,
               "date": time.strftime("%Y-%m-%d"), "command": "python benchmarks/step_breakdown.py " + " ".join(
-                  f"--{k} {v}" for k, v in vars(args).items() if v is not None and k != "out"), "rows": rows}
+                  f"--{k.replace('_', '-')}" + ("" if v is True else f" {v}") for k, v in vars(args).items()
+                  if v not in (None, False) and k != "out"),
+              "kernel_settings": dict(walks.KERNEL_SETTINGS),
+              "rows": rows}
     out = args.out or ROOT / f"benchmarks/results/step-breakdown-{device.split(':')[0]}.json"
     out.write_text(json.dumps(report, indent=2) + "\n")
     print(f"wrote {out}")

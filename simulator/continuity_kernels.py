@@ -32,7 +32,7 @@ import functools
 import warp as wp
 
 from .sph_kernels import CellGrid, Constants, grad_w_spiky
-from .walks import WALL_REACH, Points, points_of, stencil_walk
+from .walks import WALL_REACH, Points, generated_kernel, points_of, stencil_walk
 
 
 @wp.struct
@@ -67,7 +67,7 @@ def density_rate_kernel(method: str):
     fluid_sum = stencil_walk(compression_pair, method)
     wall_sum = stencil_walk(wall_compression_pair, "sorted", WALL_REACH)
 
-    @wp.kernel(module="unique")
+    @generated_kernel
     def compute_density_rate(x: wp.array(dtype=wp.vec3), v: wp.array(dtype=wp.vec3),
                              first: wp.array(dtype=wp.int32), second: wp.array(dtype=wp.int32),
                              g: CellGrid, c: Constants, wall_x: wp.array(dtype=wp.vec3),

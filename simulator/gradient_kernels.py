@@ -15,7 +15,7 @@ import functools
 import warp as wp
 
 from .sph_kernels import CellGrid, Constants, w_density
-from .walks import WALL_REACH, Points, points_of, stencil_walk
+from .walks import WALL_REACH, Points, generated_kernel, points_of, stencil_walk
 
 #: what a neighbour adds to a particle's support sums: W, the gradient trace (x_j − x_i) · ∇W, and ∇W (x, y, z)
 support_sums = wp.types.vector(length=5, dtype=float)
@@ -74,7 +74,7 @@ def trace_kernel(method: str):
     fluid_sums = stencil_walk(support_sums_pair, method)
     wall_sums = stencil_walk(support_sums_pair, "sorted", WALL_REACH)
 
-    @wp.kernel(module="unique")
+    @generated_kernel
     def measure_trace(x: wp.array(dtype=wp.vec3), first: wp.array(dtype=wp.int32), second: wp.array(dtype=wp.int32),
                       g: CellGrid, c: Constants, wall_x: wp.array(dtype=wp.vec3), wall_start: wp.array(dtype=wp.int32),
                       wall_end: wp.array(dtype=wp.int32), wall_grid: CellGrid,

@@ -17,7 +17,7 @@ import functools
 import warp as wp
 
 from .sph_kernels import CELL_REACH, CellGrid, Constants, cell_of, pressure_of, w_density, wall_pair_push
-from .walks import Points, points_of, column_walk, stencil_walk
+from .walks import Points, column_walk, generated_kernel, points_of, stencil_walk
 
 #: a gauge's surface is where the fluid's kernel sum falls through this fraction of its bulk value 1: a
 #: half-space of fluid reads exactly ½ on its boundary
@@ -103,7 +103,7 @@ def fluid_sums_kernel(method: str):
     start at 0, the reading kernel resets them). The fluid's particles found by `method`."""
     column_sums = column_walk(probe_pair, method)
 
-    @wp.kernel(module="unique")
+    @generated_kernel
     def accumulate_fluid_sums(points: wp.array(dtype=wp.vec3), x: wp.array(dtype=wp.vec3),
                               v: wp.array(dtype=wp.vec3), rho: wp.array(dtype=float),
                               first: wp.array(dtype=wp.int32), second: wp.array(dtype=wp.int32),
@@ -212,7 +212,7 @@ def wall_forces_kernel(method: str):
     (tests). The fluid's particles found by `method`."""
     fluid_sums = stencil_walk(push_pair, method)
 
-    @wp.kernel(module="unique")
+    @generated_kernel
     def sample_wall_forces(wall_x: wp.array(dtype=wp.vec3), wall_rho: wp.array(dtype=float),
                            x: wp.array(dtype=wp.vec3), v: wp.array(dtype=wp.vec3), rho: wp.array(dtype=float),
                            first: wp.array(dtype=wp.int32), second: wp.array(dtype=wp.int32), g: CellGrid,

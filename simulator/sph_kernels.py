@@ -22,7 +22,7 @@ import functools
 import warp as wp
 
 from .cells import CELL_REACH, CellGrid, cell_index, cell_of  # noqa: F401  (the kernels' grid, re-exported)
-from .walks import WALL_REACH, Points, points_of, stencil_walk
+from .walks import WALL_REACH, Points, generated_kernel, points_of, stencil_walk
 
 @wp.struct
 class Constants:
@@ -169,7 +169,7 @@ def density_kernel(method: str):
     fluid_sum = stencil_walk(density_pair, method)
     wall_sum = stencil_walk(density_pair, "sorted", WALL_REACH)
 
-    @wp.kernel(module="unique")
+    @generated_kernel
     def compute_density(x: wp.array(dtype=wp.vec3), first: wp.array(dtype=wp.int32),
                         second: wp.array(dtype=wp.int32), g: CellGrid, c: Constants,
                         wall_x: wp.array(dtype=wp.vec3), wall_start: wp.array(dtype=wp.int32),
@@ -303,7 +303,7 @@ def acceleration_kernel(method: str):
     fluid_sums = stencil_walk(fluid_force_pair, method)
     wall_sums = stencil_walk(wall_push_pair, "sorted", WALL_REACH)
 
-    @wp.kernel(module="unique")
+    @generated_kernel
     def compute_acceleration(x: wp.array(dtype=wp.vec3), v: wp.array(dtype=wp.vec3), rho: wp.array(dtype=float),
                              first: wp.array(dtype=wp.int32), second: wp.array(dtype=wp.int32), g: CellGrid,
                              c: Constants, wall_x: wp.array(dtype=wp.vec3), wall_rho: wp.array(dtype=float),

@@ -29,6 +29,10 @@ import warp as wp
 from .cells import CELL_REACH, CellGrid, cell_index, cell_of
 
 METHODS = ("sorted", "linked")
+#: what every generated kernel is compiled with beyond the defaults: wp.kernel's keywords (`module_options`, e.g.
+#: {"fast_math": True}; `cuda_max_registers`). Empty for runs; a benchmark sets it before the first kernel is made
+#: (each is made once, when first asked for), to measure what compiler options buy (step_breakdown.py).
+KERNEL_SETTINGS: dict = {}
 #: the wall samples' cells are h (reach 1), not h / 2: their cell table is 8× smaller (it was 4 B a fluid cell,
 #: 44 B a particle in dragon_box), for 2.5× the candidates a particle at a wall tests
 WALL_REACH = 1
@@ -95,6 +99,11 @@ def gap_in_cells(q: float, cell: int, own: int) -> float:
     if cell < own:
         return q - float(cell + 1)
     return 0.0
+
+
+def generated_kernel(function):
+    """wp.kernel for a kernel made by a factory: a module of its own (module docstring), with KERNEL_SETTINGS."""
+    return wp.kernel(function, module="unique", **KERNEL_SETTINGS)
 
 
 @functools.cache

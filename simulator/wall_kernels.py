@@ -13,7 +13,7 @@ import warp as wp
 
 from .collision_kernels import VoxelField, is_solid
 from .sph_kernels import CellGrid, Constants, density_pair, w_density
-from .walks import points_of, stencil_walk
+from .walks import generated_kernel, points_of, stencil_walk
 
 
 @wp.func
@@ -94,7 +94,7 @@ def wall_density_kernel(method: str):
     """ρ_b = static part + Σ_j m W(|x_b − x_j|) over the fluid, its particles found by `method`."""
     fluid_sum = stencil_walk(density_pair, method)
 
-    @wp.kernel(module="unique")
+    @generated_kernel
     def compute_wall_density(wall_x: wp.array(dtype=wp.vec3), rho_static: wp.array(dtype=float),
                              x: wp.array(dtype=wp.vec3), first: wp.array(dtype=wp.int32),
                              second: wp.array(dtype=wp.int32), g: CellGrid, c: Constants,

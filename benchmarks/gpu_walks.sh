@@ -22,6 +22,7 @@ cp benchmarks/step_breakdown.py benchmarks/simulate_bench.py benchmarks/common.p
 (cd "$OLD" && timeout 170 python benchmarks/step_breakdown.py --device cuda --out "$R/step-breakdown-old.json" 2>&1 | quiet)
 timeout 170 python benchmarks/step_breakdown.py --device cuda --out "$R/step-breakdown-new.json" 2>&1 | quiet
 pack
+[ "${1:-}" = quick ] && { ls "$R"; exit 0; }   # `bash benchmarks/gpu_walks.sh quick`: the breakdowns only (~4 min)
 # 2. support 4 spacings at 1M (both), 5M at the defaults (new)
 timeout 90 python benchmarks/step_breakdown.py --device cuda --sizes 16 --smoothing-ratio 4 --steps 30 \
   --out "$R/step-breakdown-new-h4.json" 2>&1 | quiet | head -8

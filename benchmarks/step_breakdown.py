@@ -33,7 +33,6 @@ from common import ROOT  # noqa: E402  (puts the repository on sys.path, quiets 
 import warp as wp  # noqa: E402
 
 from simulate_bench import scaled_scene  # noqa: E402
-from simulator import walks  # noqa: E402
 from simulator.run import prepare  # noqa: E402
 
 
@@ -94,10 +93,15 @@ def main():
     parser.add_argument("--max-registers", type=int, default=None, help="cap the neighbour kernels' registers")
     parser.add_argument("--out", type=Path, default=None)
     args = parser.parse_args()
-    if args.fast_math:  # the settings hold for every kernel made after this (they are made at the first set-up)
-        walks.KERNEL_SETTINGS["module_options"] = {"fast_math": True}
+    settings = {}
+    if args.fast_math:
+        settings["module_options"] = {"fast_math": True}
     if args.max_registers:
-        walks.KERNEL_SETTINGS["cuda_max_registers"] = args.max_registers
+        settings["cuda_max_registers"] = args.max_registers
+    if settings:  # for every kernel made after this (they are made at the first set-up); older trees have no walks
+        from simulator import walks
+
+        walks.KERNEL_SETTINGS.update(settings)
     wp.init()
     device = wp.get_device(args.device).alias
     rows = []
@@ -120,7 +124,7 @@ def main():
               "date": time.strftime("%Y-%m-%d"), "command": "python benchmarks/step_breakdown.py " + " ".join(
                   f"--{k.replace('_', '-')}" + ("" if v is True else f" {v}") for k, v in vars(args).items()
                   if v not in (None, False) and k != "out"),
-              "kernel_settings": dict(walks.KERNEL_SETTINGS),
+              "kernel_settings": settings,
               "rows": rows}
     out = args.out or ROOT / f"benchmarks/results/step-breakdown-{device.split(':')[0]}.json"
     out.write_text(json.dumps(report, indent=2) + "\n")

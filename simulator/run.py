@@ -36,7 +36,8 @@ ENERGY_GAIN_WARNING = 0.01
 #: beyond this compression, or with particles faster than sound, weakly compressible SPH has diverged
 DENSITY_ERROR_DIVERGED = 0.5
 #: bytes a particle takes while it is seeded (float64 lattice, masks, copies) and on the device (two state buffers,
-#: ids, densities, rates, forces, the sort's keys): the estimate checked against free memory before seeding
+#: ids, densities, the sort's ranks: 72 B; with the cell tables and wall samples 136-162 B in dragon_box,
+#: `Solver.device_bytes`): the estimate checked against free memory before seeding
 PARTICLE_HOST_BYTES = 200
 PARTICLE_DEVICE_BYTES = 160
 #: the most steps and frames a run may take: beyond, no run ends in reasonable time (10⁸ steps are over a day at

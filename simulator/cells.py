@@ -17,8 +17,14 @@ class CellGrid:
 
 
 @wp.func
+def in_cells(x: wp.vec3, g: CellGrid) -> wp.vec3:
+    """x in cell units from the grid's origin (cell_of's floor, the walks' distances to cells)."""
+    return (x - g.origin) * g.inv_size
+
+
+@wp.func
 def cell_of(x: wp.vec3, g: CellGrid) -> wp.vec3i:
-    q = (x - g.origin) * g.inv_size
+    q = in_cells(x, g)
     return wp.vec3i(wp.clamp(int(wp.floor(q[0])), 0, g.dims[0] - 1), wp.clamp(int(wp.floor(q[1])), 0, g.dims[1] - 1),
                     wp.clamp(int(wp.floor(q[2])), 0, g.dims[2] - 1))
 

@@ -31,7 +31,8 @@ import functools
 
 import warp as wp
 
-from .sph_kernels import CellGrid, Constants, grad_w_spiky
+from .cells import CellGrid
+from .sph_kernels import Constants, grad_w_spiky
 from .walks import WALL_REACH, Points, generated_kernel, points_of, stencil_walk
 
 
@@ -71,8 +72,7 @@ def density_rate_kernel(method: str):
     def compute_density_rate(x: wp.array(dtype=wp.vec3), v: wp.array(dtype=wp.vec3),
                              first: wp.array(dtype=wp.int32), second: wp.array(dtype=wp.int32),
                              g: CellGrid, c: Constants, wall_x: wp.array(dtype=wp.vec3),
-                             wall_start: wp.array(dtype=wp.int32), wall_end: wp.array(dtype=wp.int32),
-                             wall_grid: CellGrid,
+                             wall_start: wp.array(dtype=wp.int32), wall_grid: CellGrid,
                              rho: wp.array(dtype=float), diffusion: wp.array(dtype=float), dt: float,
                              rho_new: wp.array(dtype=float)):
         i = wp.tid()
@@ -84,7 +84,7 @@ def density_rate_kernel(method: str):
         own.total = 0.0
         fluid_rate = fluid_sum(own, xi, fluid, first, second, g, c).total
         own.total = 0.0
-        wall_rate = wall_sum(own, xi, samples, wall_start, wall_end, wall_grid, c).total
+        wall_rate = wall_sum(own, xi, samples, wall_start, wall_start, wall_grid, c).total
         rate = c.mass * fluid_rate + c.boundary_mass * wall_rate
         if diffusion.shape[0] > 0:
             rho_new[i] = rho[i] + (rate + diffusion[i]) * dt

@@ -14,7 +14,8 @@ import functools
 
 import warp as wp
 
-from .sph_kernels import CellGrid, Constants, w_density
+from .cells import CellGrid
+from .sph_kernels import Constants, w_density
 from .walks import WALL_REACH, Points, generated_kernel, points_of, stencil_walk
 
 #: what a neighbour adds to a particle's support sums: W, the gradient trace (x_j − x_i) · ∇W, and ∇W (x, y, z)
@@ -77,14 +78,13 @@ def trace_kernel(method: str):
     @generated_kernel
     def measure_trace(x: wp.array(dtype=wp.vec3), first: wp.array(dtype=wp.int32), second: wp.array(dtype=wp.int32),
                       g: CellGrid, c: Constants, wall_x: wp.array(dtype=wp.vec3), wall_start: wp.array(dtype=wp.int32),
-                      wall_end: wp.array(dtype=wp.int32), wall_grid: CellGrid,
-                      trace: wp.array(dtype=float)):
+                      wall_grid: CellGrid, trace: wp.array(dtype=float)):
         i = wp.tid()
         xi = x[i]
         fluid = points_of(x)
         samples = points_of(wall_x)
         sums = c.mass * fluid_sums(support_sums(), xi, fluid, first, second, g, c) + \
-            c.boundary_mass * wall_sums(support_sums(), xi, samples, wall_start, wall_end, wall_grid, c)
+            c.boundary_mass * wall_sums(support_sums(), xi, samples, wall_start, wall_start, wall_grid, c)
         trace[i] = full_support_trace(sums, c)
 
     return measure_trace

@@ -101,6 +101,7 @@ class SortedCells:
         # exclusive scan ends with the last cell's end, n (4 B a cell less than counts apart)
         self.cell_start = wp.empty(cells + 1, dtype=wp.int32, device=device)
         self.rank = wp.empty(n, dtype=wp.int32, device=device)
+        self.no_density = wp.empty(0, dtype=float, device=device)  # what the reorder gets when none is carried
         self.device = device
 
     def build(self, x, v, ids, x_out, v_out, ids_out, rho=None, rho_out=None):
@@ -111,7 +112,7 @@ class SortedCells:
         wp.launch(count_per_cell, dim=n, device=self.device, inputs=[x, self.grid],
                   outputs=[self.cell_start, self.rank])
         wp.utils.array_scan(self.cell_start, self.cell_start, inclusive=False)  # CUB's scan works in place
-        none = wp.empty(0, dtype=float, device=self.device)
+        none = self.no_density
         wp.launch(reorder_by_cell, dim=n, device=self.device,
                   inputs=[self.grid, self.rank, self.cell_start, x, v, ids, none if rho is None else rho],
                   outputs=[x_out, v_out, ids_out, none if rho_out is None else rho_out])

@@ -16,7 +16,8 @@ import functools
 
 import warp as wp
 
-from .sph_kernels import CELL_REACH, CellGrid, Constants, cell_of, pressure_of, w_density, wall_pair_push
+from .cells import CELL_REACH, CellGrid, cell_of, in_cells
+from .sph_kernels import Constants, pressure_of, w_density, wall_pair_push
 from .walks import Points, column_walk, generated_kernel, points_of, stencil_walk
 
 #: a gauge's surface is where the fluid's kernel sum falls through this fraction of its bulk value 1: a
@@ -114,7 +115,7 @@ def fluid_sums_kernel(method: str):
             return
         xp = points[p]
         ci = cell_of(xp, g)
-        q = (xp - g.origin) * g.inv_size
+        q = in_cells(xp, g)
         fluid = points_of(x, v, rho)
         acc = ProbeSums()
         acc.cell_mass = cell_mass

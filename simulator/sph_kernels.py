@@ -21,8 +21,9 @@ import functools
 
 import warp as wp
 
-from .cells import CELL_REACH, CellGrid, cell_index, cell_of  # noqa: F401  (the kernels' grid, re-exported)
+from .cells import CellGrid
 from .walks import WALL_REACH, Points, generated_kernel, points_of, stencil_walk
+
 
 @wp.struct
 class Constants:
@@ -173,14 +174,13 @@ def density_kernel(method: str):
     def compute_density(x: wp.array(dtype=wp.vec3), first: wp.array(dtype=wp.int32),
                         second: wp.array(dtype=wp.int32), g: CellGrid, c: Constants,
                         wall_x: wp.array(dtype=wp.vec3), wall_start: wp.array(dtype=wp.int32),
-                        wall_end: wp.array(dtype=wp.int32), wall_grid: CellGrid,
-                        rho: wp.array(dtype=float)):
+                        wall_grid: CellGrid, rho: wp.array(dtype=float)):
         i = wp.tid()
         xi = x[i]
         fluid = points_of(x)
         samples = points_of(wall_x)
         rho[i] = c.mass * fluid_sum(float(0.0), xi, fluid, first, second, g, c) + \
-            c.boundary_mass * wall_sum(float(0.0), xi, samples, wall_start, wall_end, wall_grid, c)
+            c.boundary_mass * wall_sum(float(0.0), xi, samples, wall_start, wall_start, wall_grid, c)
 
     return compute_density
 
@@ -307,8 +307,7 @@ def acceleration_kernel(method: str):
     def compute_acceleration(x: wp.array(dtype=wp.vec3), v: wp.array(dtype=wp.vec3), rho: wp.array(dtype=float),
                              first: wp.array(dtype=wp.int32), second: wp.array(dtype=wp.int32), g: CellGrid,
                              c: Constants, wall_x: wp.array(dtype=wp.vec3), wall_rho: wp.array(dtype=float),
-                             wall_start: wp.array(dtype=wp.int32), wall_end: wp.array(dtype=wp.int32),
-                             wall_grid: CellGrid,
+                             wall_start: wp.array(dtype=wp.int32), wall_grid: CellGrid,
                              pressure_scale: wp.array(dtype=float), dt: float, diffusion: wp.array(dtype=float),
                              x_new: wp.array(dtype=wp.vec3), v_new: wp.array(dtype=wp.vec3)):
         i = wp.tid()
@@ -326,7 +325,7 @@ def acceleration_kernel(method: str):
         wall.vi = own.vi
         wall.pi = own.pi
         wall.rhoi = own.rhoi
-        wall = wall_sums(wall, xi, samples, wall_start, wall_end, wall_grid, c)
+        wall = wall_sums(wall, xi, samples, wall_start, wall_start, wall_grid, c)
         wall_volume = c.boundary_mass / c.rest_density
         wall_a = wall.pressure * (c.boundary_mass * own.scale / own.rhoi) + wall.viscous * c.boundary_mass
         a = c.gravity + own.force * (c.mass / own.rhoi) + wall_a

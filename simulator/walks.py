@@ -26,7 +26,7 @@ from typing import Any
 
 import warp as wp
 
-from .cells import CELL_REACH, CellGrid, cell_index, cell_of
+from .cells import CELL_REACH, CellGrid, cell_index, cell_of, in_cells
 
 METHODS = ("sorted", "linked")
 #: what every generated kernel is compiled with beyond the defaults: wp.kernel's keywords (`module_options`, e.g.
@@ -158,7 +158,7 @@ def stencil_walk(pair, method: str, reach: int = CELL_REACH):
     @wp.func
     def walk(acc: Any, xi: wp.vec3, points: Any, first: wp.array(dtype=wp.int32), second: wp.array(dtype=wp.int32),
              g: CellGrid, c: Any):
-        q = (xi - g.origin) * g.inv_size
+        q = in_cells(xi, g)
         ci = cell_of(xi, g)
         for dx in range(-wp.static(reach), wp.static(reach) + 1):
             for dy in range(-wp.static(reach), wp.static(reach) + 1):

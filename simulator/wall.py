@@ -1,4 +1,4 @@
-"""Wall samples on the device: listed and sorted by the fluid's cells once per run, their densities each step.
+"""Wall samples on the device: listed and sorted by cell once per run, their densities each step.
 
 The list is static (voxels do not move), so it is sorted once with the fluid's counting sort, on cells of edge h of
 its own (walks.WALL_REACH); the fluid kernels then find the samples near a particle by those cell ranges,
@@ -9,9 +9,8 @@ from __future__ import annotations
 
 import math
 
-import warp as wp
-
 import numpy as np
+import warp as wp
 
 from . import wall_kernels as wk
 from .neighbors import SortedCells, make_cell_grid
@@ -50,19 +49,19 @@ class WallSamples:
             order.build(unsorted, zeros_v, zeros_i, self.x, wp.empty_like(zeros_v), wp.empty_like(zeros_i))
         else:
             order.cell_start.zero_()
-        self.start = order.cell_start  # sample ranges as the fluid's sorted cells give them (walks.py)
+        self.start = order.cell_start  # cell c's samples from start[c] to start[c + 1] (walks.py)
         self.rho_static = wp.empty(self.count, dtype=float, device=device)
         wp.launch(wk.compute_wall_static_density, dim=self.count, device=device, inputs=[self.x, field, constants],
                   outputs=[self.rho_static])
         self.rho = wp.clone(self.rho_static)
 
     def ranges(self):
-        """(x, start, start, grid): what the fluid's density kernels take (a sorted walk's two arrays)."""
-        return self.x, self.start, self.start, self.grid
+        """(x, start, grid): what the fluid's density kernels take."""
+        return self.x, self.start, self.grid
 
     def with_density(self):
-        """(x, rho, start, start, grid): what the fluid's acceleration kernels take."""
-        return self.x, self.rho, self.start, self.start, self.grid
+        """(x, rho, start, grid): what the fluid's acceleration kernels take."""
+        return self.x, self.rho, self.start, self.grid
 
     def update(self, fluid_x, neighbors):
         """ρ_b of every sample for the fluid at fluid_x, found through `neighbors` (its lists are current)."""

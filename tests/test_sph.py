@@ -6,6 +6,7 @@ import warp as wp
 
 from simulator import sph_kernels as sk
 from simulator import walks
+from simulator.cells import CellGrid
 from simulator.neighbors import make_cell_grid, make_neighbors
 from simulator.params import SimParams, gradient_scale, lattice_mass, w_density_numpy
 from simulator.particles import lattice
@@ -115,7 +116,7 @@ def list_kernel(method, reach):
 
     @wp.kernel
     def list_neighbors(queries: wp.array(dtype=wp.vec3), x: wp.array(dtype=wp.vec3),
-                       first: wp.array(dtype=wp.int32), second: wp.array(dtype=wp.int32), g: sk.CellGrid, h: float,
+                       first: wp.array(dtype=wp.int32), second: wp.array(dtype=wp.int32), g: CellGrid, h: float,
                        out: wp.array2d(dtype=wp.int32), visited: wp.array2d(dtype=wp.int32),
                        count: wp.array(dtype=wp.int32)):
         q = wp.tid()

@@ -31,6 +31,7 @@ from pathlib import Path
 import numpy as np
 import scipy.sparse as sp
 from scipy.interpolate import RegularGridInterpolator
+from scipy.spatial import cKDTree
 
 from common import ROOT  # noqa: E402  (puts the repository on sys.path, quiets Warp)
 
@@ -105,7 +106,8 @@ def cube_velocity(sol: dict, s: float, corner: bool) -> dict:
     phi_cube = float(phi[xs, ys, zs].mean())  # the impulse P / (ρ V) [m] averaged over the cube
     c = nx // 2 - (k // 2 if across % 2 else 0)
     phi_centre = float(phi[c:c + k, ys, c:c + k].mean())  # ... over the bottom layer's middle cube
-    return {"phi_cube": phi_cube, "phi_bottom_centre_cube": phi_centre, "horizontal": float(np.hypot(ux, uz)), "vertical": float(uy), "speed": float(np.sqrt(ux**2 + uy**2 + uz**2)),
+    return {"phi_cube": phi_cube, "phi_bottom_centre_cube": phi_centre, "horizontal": float(np.hypot(ux, uz)),
+            "vertical": float(uy), "speed": float(np.sqrt(ux**2 + uy**2 + uz**2)),
             "horizontal_at_centre": float(np.hypot(point[0], point[2]))}
 
 
@@ -170,7 +172,6 @@ def simulate(end: float, rate: float, window: float, device: str, overrides: dic
     peak_frame = vh.max(axis=1)
     # Diagnostic: pressure in the bottom layers, and the state of the fastest edge particles when their jet is born
     # (the frame where the fastest bottom-edge particle is at half its peak horizontal speed, and its peak).
-    from scipy.spatial import cKDTree
     pu, ru, xu, tu = p[use], rho[use], x[use], t[use]
     low2 = layer <= 1
     diag = {"peak_pressure_bottom_two_layers_Pa": float(pu[:, low2].max()),
@@ -262,8 +263,11 @@ def main():
                   f"+{row['at_ms_after_impact']:.1f} ms  {row['where']}")
         low = {k: v for k, v in sim["peak_horizontal_over_V_by_start"].items() if k.startswith(("bottom", "layer 1 "))}
         print("fastest by start: " + ", ".join(f"{k} {v:.2f}" for k, v in low.items()))
-        edge = next(r for r in report["theory"]["rows"][::-1] if abs(r["spacing"] - sim["spacing"]) < 1e-9 and r["cube"] == "edge")
-        corner = next(r for r in report["theory"]["rows"][::-1] if abs(r["spacing"] - sim["spacing"]) < 1e-9 and r["cube"] == "corner")
+        def theory_row(cube):  # the finest resolution's row at the run's spacing
+            return next(r for r in report["theory"]["rows"][::-1]
+                        if abs(r["spacing"] - sim["spacing"]) < 1e-9 and r["cube"] == cube)
+
+        edge, corner = theory_row("edge"), theory_row("corner")
         a = sim["bottom_layer_arrival_speed_over_V"]  # the theory is linear in the impact speed
         print(f"theory at this spacing: edge {edge['horizontal']:.2f} V, corner {corner['horizontal']:.2f} V "
               f"(at the arrival speed: {a * edge['horizontal']:.2f} V, {a * corner['horizontal']:.2f} V); simulated "

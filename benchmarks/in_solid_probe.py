@@ -43,7 +43,7 @@ def inside(solver) -> list:
     """Slots of the current state whose position is in a solid voxel (at most 16)."""
     count = wp.zeros(1, dtype=wp.int32, device=solver.device)
     which = wp.zeros(16, dtype=wp.int32, device=solver.device)
-    wp.launch(find_inside, dim=solver.n, device=solver.device, inputs=[solver.fluid.x, solver.field],
+    wp.launch(find_inside, dim=solver.n, device=solver.device, inputs=[solver.fluid.x, solver.model.field],
               outputs=[count, which])
     return which.numpy()[:min(int(count.numpy()[0]), 16)].tolist()
 

@@ -52,7 +52,7 @@ def measure(scene: Path, device: str, cache: Path, seconds: float) -> dict:
     step_s = (time.perf_counter() - start) / steps
     diag = solver.diagnostics()
     held = solver.device_bytes()
-    row = {"particles": solver.n, "wall_samples": solver.wall.count, "cells": int(np.prod(list(solver.cells.dims))),
+    row = {"particles": solver.n, "wall_samples": solver.model.wall.count, "cells": int(np.prod(list(solver.model.cells.dims))),
            "setup_s": setup_s, "steps": steps, "ms_per_step": step_s * 1e3,
            "particle_steps_per_s": solver.n / step_s, "steps_per_s": 1.0 / step_s, "graph": solver.replays_graphs,
            "bytes_per_particle": held["total"] / solver.n,

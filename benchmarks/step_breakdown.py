@@ -76,7 +76,7 @@ def breakdown(scene: Path, device: str, steps: int, cache: Path) -> dict:
     x, _, _ = solver.state()
     neighbours = mean_neighbours(x, setup.params.h)
     device_ms = sum(k["ms_per_step"] for k in kernels)
-    return {"particles": solver.n, "wall_samples": solver.wall.count, "h_over_spacing": setup.params.h / setup.params.spacing,
+    return {"particles": solver.n, "wall_samples": getattr(solver, "model", solver).wall.count, "h_over_spacing": setup.params.h / setup.params.spacing,
             "mean_neighbours": neighbours, "graph_ms_per_step": graph_ms, "plain_ms_per_step": plain_ms,
             "kernel_ms_per_step": device_ms, "launches_per_step": sum(k["launches_per_step"] for k in kernels),
             "pairs_per_s": solver.n * neighbours / (graph_ms * 1e-3),

@@ -135,7 +135,7 @@ class Observers:
         self.clock = wp.zeros(2, dtype=wp.int32, device=dev)
         # V_j = ρ0 s³ / ρ_j: the lattice cell a particle fills, so the kernel sum reads 1 in the bulk (with the
         # calibrated mass m / ρ_j it would read m / (ρ0 s³) ≈ 0.8 between lattice sites)
-        self.cell_mass = solver.params.rest_density * solver.params.spacing ** 3
+        self.cell_mass = solver.model.params.rest_density * solver.model.params.spacing ** 3
 
         def cap(every):  # samples a frame can hold
             return -(-plan.steps_per_frame // every) + 1
@@ -183,7 +183,7 @@ class Observers:
         if self.plan.forces is None:
             return None
         every, about = self.plan.forces
-        wall = self.solver.wall
+        wall = self.solver.model.wall
         dev = self.device
         names = [ALL_WALLS] if labels is None else [DOMAIN_NAME, *self.plan.object_names]
         sample_x = wall.x.numpy() if wall.count else np.zeros((0, 3), np.float32)
@@ -268,7 +268,7 @@ class Observers:
     def sample(self, x, v, rho, neighbors, gradient_scale) -> None:
         """Launch every section's sampling on the state (x, v, rho), for which `neighbors`' lists and the wall
         samples' densities are current. Each section's kernels skip steps it does not sample."""
-        s = self.solver
+        s = self.solver.model
         dev, lists = self.device, neighbors.arrays()
         accumulate = ok.fluid_sums_kernel(neighbors.name)
         for probe in self.probes:

@@ -16,6 +16,7 @@ from . import continuity_kernels as dk
 from . import energy_kernels as ek
 from . import sph_kernels as sk
 from .gradient import GradientCalibration
+from .cells import CellGrid
 from .neighbors import make_cell_grid, make_neighbors
 from .params import SimParams, box_corners
 from .wall import WallSamples
@@ -117,8 +118,33 @@ class State:
     rho: wp.array
 
 
+@dataclasses.dataclass(frozen=True)
+class Model:
+    """What a run never changes (Newton's model): the parameters, the kernels' constants, the voxel field, the
+    fluid's cells over the domain, and the wall samples (their positions and cell ranges are static; their
+    densities `wall.rho` are the one array in it a step rewrites, from the state it starts from)."""
+
+    params: SimParams
+    constants: sk.Constants
+    field: ck.VoxelField
+    cells: CellGrid
+    wall: WallSamples
+    device: wp.context.Device
+
+    @staticmethod
+    def build(params: SimParams, solid_packed, grid_shape, grid_origin, voxel_size, domain, device=None) -> "Model":
+        """The model of a run: solid_packed the .vox solid plane packed along z, grid_shape/grid_origin [m]/
+        voxel_size [m] its grid, domain (lower, upper) [m] the fluid's box (its walls)."""
+        dev = wp.get_device(device)
+        constants = make_constants(params, voxel_size)
+        field = make_voxel_field(solid_packed, grid_shape, grid_origin, voxel_size, dev)
+        cells = make_cell_grid(domain[0], domain[1], params.h)
+        return Model(params, constants, field, cells, WallSamples(field, cells, constants, params.h, dev), dev)
+
+
 class Solver:
-    """SPH fluid against a voxel field.
+    """SPH fluid against a voxel field: `model` (what the run never changes, Model.build from params and the grid),
+    `fluid` (the state) and `scratch` (the buffer a step writes, then swapped in), and the step between them.
 
     positions, velocities: (N, 3) float [m], [m/s]. solid_packed: the .vox solid plane packed along z.
     domain: (lower, upper) of the voxel grid [m] (its walls). neighbors: "sorted" or "linked".
@@ -130,16 +156,11 @@ class Solver:
                  domain, neighbors="sorted", collision="swept", device=None, densities=None):
         if collision not in COLLISIONS:
             raise ValueError(f"unknown collision {collision!r}; known: {', '.join(COLLISIONS)}")
-        self.device = wp.get_device(device)
-        self.params = params
+        self.model = Model.build(params, solid_packed, grid_shape, grid_origin, voxel_size, domain, device)
+        self.device = dev = self.model.device
         self.collision = collision
         self.n = len(positions)
-        dev = self.device
-        self.constants = make_constants(params, voxel_size)
-        self.field = make_voxel_field(solid_packed, grid_shape, grid_origin, voxel_size, dev)
-        self.cells = make_cell_grid(domain[0], domain[1], params.h)
-        self.wall = WallSamples(self.field, self.cells, self.constants, params.h, dev)
-        self.neighbors = make_neighbors(neighbors, self.cells, self.n, dev)
+        self.neighbors = make_neighbors(neighbors, self.model.cells, self.n, dev)
         # two buffers: `fluid` holds the state, `scratch` takes a step's output (or the sort's copy) and then
         # swaps with it; `listed` is the one the neighbour lists were last built for. The continuity density is
         # carried per buffer (starting at ρ0, or `densities`); the summation's is one array both share.
@@ -155,7 +176,7 @@ class Solver:
         # δ-SPH's share of the rate, from the acceleration pass (none when δ = 0)
         self.diffusion = wp.zeros(self.n if self.continuity and params.density_diffusion > 0 else 0, dtype=float,
                                   device=dev)
-        self.gradient = GradientCalibration(params, self.constants, self.n, dev)
+        self.gradient = GradientCalibration(params, self.model.constants, self.n, dev)
         self.contacts = wp.zeros(2, dtype=wp.int32, device=dev)  # [wall contacts, rescued from a solid voxel]
         self.diag_float = wp.zeros(4, dtype=float, device=dev)
         self.diag_int = wp.zeros(2, dtype=wp.int32, device=dev)
@@ -182,10 +203,10 @@ class Solver:
             self.fluid, self.scratch = spare, s
         s = self.fluid
         if not self.continuity:
+            m = self.model
             wp.launch(sk.density_kernel(self.neighbors.name), dim=self.n, device=self.device,
-                      inputs=[s.x, *self.neighbors.arrays(), self.cells, self.constants, *self.wall.ranges()],
-                      outputs=[s.rho])
-        self.wall.update(s.x, self.neighbors)
+                      inputs=[s.x, *self.neighbors.arrays(), m.cells, m.constants, *m.wall.ranges()], outputs=[s.rho])
+        self.model.wall.update(s.x, self.neighbors)
         self.listed = s
         return s
 
@@ -198,29 +219,30 @@ class Solver:
     def _measure_gradient(self):
         """The gradient correction on the positions the neighbour lists were built for (the start of the last
         step, whose buffer no later step has overwritten yet)."""
-        self.gradient.measure(self.listed.x, self.neighbors, self.cells, self.wall)
+        self.gradient.measure(self.listed.x, self.neighbors, self.model.cells, self.model.wall)
 
     def _step(self, dt: float):
         """One step from `fluid` into `scratch`, which then swap: neighbours and densities, forces and
         kick-drift, collision, the density's rate."""
-        dev, n, c, g = self.device, self.n, self.constants, self.cells
+        dev, n, m = self.device, self.n, self.model
+        c, g, wall = m.constants, m.cells, m.wall
         src = self._neighbors_and_density()
         dst = self.scratch
         if self.observers is not None:  # the state this step starts from, its lists and densities fresh
             self.observers.sample(src.x, src.v, src.rho, self.neighbors, self.gradient.scale)
         lists = self.neighbors.arrays()
         wp.launch(sk.acceleration_kernel(self.neighbors.name), dim=n, device=dev,
-                  inputs=[src.x, src.v, src.rho, *lists, g, c, *self.wall.with_density(), self.gradient.scale, dt],
+                  inputs=[src.x, src.v, src.rho, *lists, g, c, *wall.with_density(), self.gradient.scale, dt],
                   outputs=[self.diffusion, dst.x, dst.v])
         if self.collision == "swept":
-            wp.launch(ck.collide, dim=n, device=dev, inputs=[src.x, dst.x, dst.v, dt, self.field],
+            wp.launch(ck.collide, dim=n, device=dev, inputs=[src.x, dst.x, dst.v, dt, m.field],
                       outputs=[self.contacts])
         elif self.collision == "point":
-            wp.launch(ck.point_sample_collide, dim=n, device=dev, inputs=[dst.x, src.x, dst.v, self.field],
+            wp.launch(ck.point_sample_collide, dim=n, device=dev, inputs=[dst.x, src.x, dst.v, m.field],
                       outputs=[self.contacts])
         if self.continuity:  # with the velocities after the kick (continuity_kernels.py says why)
             wp.launch(dk.density_rate_kernel(self.neighbors.name), dim=n, device=dev,
-                      inputs=[src.x, dst.v, *lists, g, c, *self.wall.ranges(), src.rho, self.diffusion, dt],
+                      inputs=[src.x, dst.v, *lists, g, c, *wall.ranges(), src.rho, self.diffusion, dt],
                       outputs=[dst.rho])
         if self.observers is not None:
             self.observers.tick()
@@ -318,14 +340,14 @@ class Solver:
         self.diag_float.zero_()
         self.diag_int.zero_()
         wp.launch(frame_diagnostics, dim=self.n, device=self.device,
-                  inputs=[self.fluid.x, self.fluid.v, self.rho, self.params.rest_density, self.field],
+                  inputs=[self.fluid.x, self.fluid.v, self.rho, self.model.params.rest_density, self.model.field],
                   outputs=[self.diag_float, self.diag_int])
         self.energy.zero_()
         wp.launch(ek.sum_fluid_energy, dim=self.n, device=self.device,
-                  inputs=[self.fluid.x, self.fluid.v, self.rho, self.constants, self.floor, self.gradient.scale],
+                  inputs=[self.fluid.x, self.fluid.v, self.rho, self.model.constants, self.floor, self.gradient.scale],
                   outputs=[self.energy])
-        wp.launch(ek.sum_wall_energy, dim=self.wall.count, device=self.device,
-                  inputs=[self.wall.rho, self.constants, self.gradient.scale], outputs=[self.energy])
+        wp.launch(ek.sum_wall_energy, dim=self.model.wall.count, device=self.device,
+                  inputs=[self.model.wall.rho, self.model.constants, self.gradient.scale], outputs=[self.energy])
         energy = self.energy.numpy()
         fl = self.diag_float.numpy()
         it = self.diag_int.numpy()
@@ -345,9 +367,9 @@ class Solver:
         scratch), the neighbour search's (per cell and per particle), the wall samples', the gradient
         measurement's, the voxel field's. Benchmarks report the total per particle (issue 17: ≤ 100 B)."""
         parts = {"particles": (self, self.fluid, self.scratch), "neighbours": (self.neighbors,),
-                 "wall_samples": (self.wall,), "gradient": (self.gradient,)}
+                 "wall_samples": (self.model.wall,), "gradient": (self.gradient,)}
         out = {name: sum(array_bytes(a) for a in held_arrays(*owners)) for name, owners in parts.items()}
-        out["voxels"] = array_bytes(self.field.bits)
+        out["voxels"] = array_bytes(self.model.field.bits)
         out["total"] = sum(out.values())
         return out
 

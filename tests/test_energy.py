@@ -81,7 +81,7 @@ def test_still_water_in_a_mesh_tank_starts_and_stays_still(tmp_path):
 
     scene = ROOT_DIR / "benchmarks/scenes/armadillo_tank.toml"
     setup = prepare(scene, device="cpu", cache_directory=tmp_path / "cache")
-    rho_b = setup.solver.wall.rho.numpy()
+    rho_b = setup.solver.model.wall.rho.numpy()
     assert rho_b.max() < 1000.0 * (1 + 1e-3), f"wall samples start up to {rho_b.max():.1f} kg/m³ (no pressure: ≤ ρ0)"
     summary = run_scene(scene, output=tmp_path / "arm.h5", end_time=0.2, device="cpu",
                         cache_directory=tmp_path / "cache")

@@ -304,7 +304,7 @@ def test_the_solver_holds_what_issue_17_counted(tmp_path):
     step shows here first."""
     solver = prepare(SCENES / "dam_break.toml", device="cpu", cache_directory=tmp_path).solver
     held, n = solver.device_bytes(), solver.n
-    cells = solver.cells.dims[0] * solver.cells.dims[1] * solver.cells.dims[2]
+    cells = solver.model.cells.dims[0] * solver.model.cells.dims[1] * solver.model.cells.dims[2]
     # and a few counters of the frame's diagnostics (contacts, speeds, energies: 56 B)
     assert 68 * n <= held["particles"] <= 68 * n + 256, f"{held['particles'] / n:.1f} B a particle, 68 counted"
     assert held["neighbours"] == 4 * n + 4 * (cells + 1), f"{held['neighbours'] / n:.1f} B a particle"

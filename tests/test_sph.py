@@ -213,7 +213,7 @@ def test_wall_does_no_net_work_and_holds_the_fluid_off_it():
             rho = np.maximum(rho, rho0)
             return k * (np.log(rho / rho0) + rho0 / rho - 1.0)
         _, vel, rho = solver.state()
-        stored = m * e(rho).sum() + solver.constants.boundary_mass * e(solver.wall.rho.numpy()).sum()
+        stored = m * e(rho).sum() + solver.model.constants.boundary_mass * e(solver.model.wall.rho.numpy()).sum()
         return 0.5 * m * (vel**2).sum() + scale * stored  # the pressure forces are scaled by `scale`
 
     start = energy()
@@ -274,7 +274,7 @@ def test_continuity_density_changes_as_the_summation_would(method):
     x0 = lattice((0.02, 0.0, 0.02), (0.18, 0.16, 0.18), 0.02)
     solver = _falling_block("continuity", x0, np.zeros_like(x0), method)
     assert np.all(solver.state()[2] == 1000.0), "the integrated density starts at ρ0"
-    solver.advance(200, solver.params.dt)
+    solver.advance(200, solver.model.params.dt)
     x, v, rho = solver.state()
     before = _falling_block("summation", x0, np.zeros_like(x0)).state()[2]
     after = _falling_block("summation", x, v).state()[2]

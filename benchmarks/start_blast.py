@@ -46,6 +46,8 @@ def main():
     parser.add_argument("--seeding", choices=("grid", "block"), default="grid")
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                         help="a scene override in every scene (as a sweep's), e.g. physics.density_diffusion=0")
+    parser.add_argument("--collision", choices=("swept", "point", "none"), default="swept",
+                        help="the collision against the voxels (run_scene's): none shows what its projection adds")
     parser.add_argument("--out", type=Path, default=None)
     args = parser.parse_args()
     wp.init()
@@ -59,14 +61,14 @@ def main():
         for scene in scenes:
             try:
                 summary = run_scene(load_scene(scene, overrides), output=Path(tmp) / f"{scene.stem}.h5",
-                                    device=device, cache_directory=Path(tmp) / "cache")
+                                    device=device, cache_directory=Path(tmp) / "cache", collision=args.collision)
             except SimulationError as error:  # a diverged scene is a result: the row says so, the rest still run
                 rows.append({"scene": scene.stem, "seeding": args.seeding, "overrides": overrides,
                              "diverged": str(error)})
                 print(f"{scene.stem:<16} {args.seeding:<5} DIVERGED: {error}", flush=True)
                 continue
             row = dict(score(Path(tmp) / f"{scene.stem}.h5", summary), scene=scene.stem, seeding=args.seeding,
-                       overrides=overrides)
+                       overrides=overrides, collision=args.collision)
             rows.append(row)
             late = row["max_speed_after_0.1s"]
             print(f"{scene.stem:<16} {args.seeding:<5} n={row['particles']:>6,}  max {row['max_speed']:.2f} m/s = "
@@ -77,7 +79,7 @@ def main():
     dev = wp.get_device(device)
     report = {"device": device, "card": dev.name, "warp": wp.__version__, "date": time.strftime("%Y-%m-%d"),
               "seeding": args.seeding, "overrides": overrides, "rows": rows}
-    suffix = ("" if args.seeding == "grid" else "-block") + "".join(f"-{k.split('.')[-1]}={v}" for k, v in overrides.items())
+    suffix = ("" if args.seeding == "grid" else "-block") + ("" if args.collision == "swept" else f"-{args.collision}") + "".join(f"-{k.split('.')[-1]}={v}" for k, v in overrides.items())
     out = args.out or ROOT / f"benchmarks/results/start-blast-{device.split(':')[0]}{suffix}.json"
     out.write_text(json.dumps(report, indent=2) + "\n")
     print(f"wrote {out}")

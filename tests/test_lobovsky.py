@@ -11,8 +11,9 @@ sys.path.insert(0, str(ROOT_DIR / "benchmarks"))
 import lobovsky  # noqa: E402
 
 SPACING = 0.02
-#: the impact's bound at this spacing: measured +48.0% (3,150 particles, 93% of the column: its 0.15 m width holds
-#: 7 layers) on the CPU, the surge's thin front slowed by the wall friction, which scales with h; +18.4% at 0.01;
+#: the impact's bound at this spacing: measured +56.4% (3,600 particles, on the grid's lattice; +48.0% with 3,150 on
+#: the block's own before) on the CPU, the surge's thin front slowed by the wall friction, which scales with h
+#: (without it +4.0%: `test_surge_without_wall_friction_arrives_on_time`); +17.5% at 0.01;
 #: issue 14's 5% is for the benchmark's resolutions (benchmarks/README.md)
 BOUND = 0.60
 
@@ -44,3 +45,18 @@ def test_impact_check_fails_when_the_physics_is_wrong(tmp_path):
     impact at T = 5.18, +113%)."""
     error, simulated, _, _, _ = impact_error(tmp_path, 5.6, **{"physics.gravity": [0.0, -4.905, 0.0]})
     assert not abs(error) < BOUND, f"half gravity still hit sensor 1 at T = {simulated:.3f} ({error:+.1%})"
+
+
+#: without the walls' friction the surge arrives on time (measured +4.0% at this spacing, against +56.4% with the
+#: default α = 0.05 against the walls; +0.5% at 0.01 against +17.5%: benchmarks/README.md, "The wall's friction is
+#: what makes the surge late")
+FREE_SLIP_BOUND = 0.10
+
+
+def test_surge_without_wall_friction_arrives_on_time(tmp_path):
+    """wall_friction = 0 (free slip): sensor 1's impact within 10% of the experiment's, where the default's is
+    +56%: the friction against the walls, not the case or the probes, is what delays the surge."""
+    error, simulated, measured, _, summary = impact_error(tmp_path, 3.2, **{"physics.wall_friction": 0.0})
+    assert math.isfinite(simulated) and abs(error) < FREE_SLIP_BOUND, (
+        f"free slip: impact at sensor 1 at t √(g/H) = {simulated:.3f}, the experiment's at {measured:.3f}: "
+        f"{error:+.1%} (spacing {SPACING}, {summary['particles']} particles; bound ±{FREE_SLIP_BOUND:.0%})")

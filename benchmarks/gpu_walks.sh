@@ -19,8 +19,10 @@ nvidia-smi --query-gpu=name,driver_version --format=csv,noheader | tee "$R/card.
 OLD=$PWD/.gpu/old
 cp benchmarks/step_breakdown.py benchmarks/simulate_bench.py benchmarks/common.py "$OLD/benchmarks/"  # same scripts
 # 1. one step by kernel, hand-written walks then generated ones, 65k and 1M (h = 2 spacings)
-(cd "$OLD" && timeout 170 python benchmarks/step_breakdown.py --device cuda --out "$R/step-breakdown-old.json" 2>&1 | quiet)
+# (this tree first: a call cut short by the device budget still brings back its numbers)
 timeout 170 python benchmarks/step_breakdown.py --device cuda --out "$R/step-breakdown-new.json" 2>&1 | quiet
+pack
+(cd "$OLD" && timeout 170 python benchmarks/step_breakdown.py --device cuda --out "$R/step-breakdown-old.json" 2>&1 | quiet)
 pack
 [ "${1:-}" = quick ] && { ls "$R"; exit 0; }   # `bash benchmarks/gpu_walks.sh quick`: the breakdowns only (~4 min)
 # 2. support 4 spacings at 1M (both), 5M at the defaults (new)

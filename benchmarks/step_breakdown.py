@@ -76,7 +76,8 @@ def breakdown(scene: Path, device: str, steps: int, cache: Path) -> dict:
     x, _, _ = solver.state()
     neighbours = mean_neighbours(x, setup.params.h)
     device_ms = sum(k["ms_per_step"] for k in kernels)
-    return {"particles": solver.n, "wall_samples": getattr(solver, "model", solver).wall.count, "h_over_spacing": setup.params.h / setup.params.spacing,
+    model = getattr(solver, "model", solver)  # gpu_walks.sh runs this script in ab08b2c's tree too: no Model there
+    return {"particles": solver.n, "wall_samples": model.wall.count, "h_over_spacing": setup.params.h / setup.params.spacing,
             "mean_neighbours": neighbours, "graph_ms_per_step": graph_ms, "plain_ms_per_step": plain_ms,
             "kernel_ms_per_step": device_ms, "launches_per_step": sum(k["launches_per_step"] for k in kernels),
             "pairs_per_s": solver.n * neighbours / (graph_ms * 1e-3),

@@ -201,12 +201,11 @@ class Solver:
         carried = (s.rho, spare.rho) if self.continuity else (None, None)
         if self.neighbors.build(s.x, s.v, s.ids, spare.x, spare.v, spare.ids, *carried):
             self.fluid, self.scratch = spare, s
-        s = self.fluid
+        s, m = self.fluid, self.model
         if not self.continuity:
-            m = self.model
             wp.launch(sk.density_kernel(self.neighbors.name), dim=self.n, device=self.device,
                       inputs=[s.x, *self.neighbors.arrays(), m.cells, m.constants, *m.wall.ranges()], outputs=[s.rho])
-        self.model.wall.update(s.x, self.neighbors)
+        m.wall.update(s.x, self.neighbors)
         self.listed = s
         return s
 
@@ -337,17 +336,18 @@ class Solver:
         collision found in a solid voxel and moved out (`rescued`, collision_kernels.collide) since the last call.
         The energies [J] (energy_kernels.py): kinetic, potential above the domain's floor, elastic (the fluid's
         and the wall samples', theirs from the densities of the last step's start)."""
+        m = self.model
         self.diag_float.zero_()
         self.diag_int.zero_()
         wp.launch(frame_diagnostics, dim=self.n, device=self.device,
-                  inputs=[self.fluid.x, self.fluid.v, self.rho, self.model.params.rest_density, self.model.field],
+                  inputs=[self.fluid.x, self.fluid.v, self.rho, m.params.rest_density, m.field],
                   outputs=[self.diag_float, self.diag_int])
         self.energy.zero_()
         wp.launch(ek.sum_fluid_energy, dim=self.n, device=self.device,
-                  inputs=[self.fluid.x, self.fluid.v, self.rho, self.model.constants, self.floor, self.gradient.scale],
+                  inputs=[self.fluid.x, self.fluid.v, self.rho, m.constants, self.floor, self.gradient.scale],
                   outputs=[self.energy])
-        wp.launch(ek.sum_wall_energy, dim=self.model.wall.count, device=self.device,
-                  inputs=[self.model.wall.rho, self.model.constants, self.gradient.scale], outputs=[self.energy])
+        wp.launch(ek.sum_wall_energy, dim=m.wall.count, device=self.device,
+                  inputs=[m.wall.rho, m.constants, self.gradient.scale], outputs=[self.energy])
         energy = self.energy.numpy()
         fl = self.diag_float.numpy()
         it = self.diag_int.numpy()

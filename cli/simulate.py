@@ -291,6 +291,59 @@ def export_command(run_path, output, frame, frame_range, fmt, as_json):
                + (f" ... {files[-1]}" if len(files) > 1 else ""))
 
 
+@main.command("surface", epilog=exit_codes_epilog())
+@click.argument("run_path", metavar="RUN.h5", type=click.Path(path_type=Path))
+@click.option("-o", "--output", required=True, metavar="DIR|PATTERN",
+              help="A folder (files <RUN stem>_<frame>.<format>), a pattern with {frame} such as "
+                   "out/surface_{frame:04d}.ply, or one file for one frame.")
+@click.option("--frame", type=int, help="One frame (from 0; -1 is the last).")
+@click.option("--frames", "frame_range", metavar="A:B[:STEP]", help="Frames A to B (B excluded). Default: all.")
+@click.option("--format", "fmt", type=click.Choice(("ply", "obj", "vtk")),
+              help="ply: binary, normals and speed per vertex (Blender, MeshLab); obj: text, normals; vtk: legacy "
+                   "VTK unstructured grid of triangles (ParaView). Default: the pattern's suffix, else ply.")
+@click.option("--particle-radius", type=POSITIVE_NUMBER, help="[m] Default: the run's spacing / 2.")
+@click.option("--kernel-radius", type=POSITIVE_NUMBER,
+              help="[m] The colour field's support. Default: the run's h (its kernels' support).")
+@click.option("--cell-size", type=POSITIVE_NUMBER,
+              help="[m] Marching-cubes cell edge. Default: half the particle radius (splashsurf's advice).")
+@click.option("--iso", type=float, help="Level of the colour field (0-1) the surface is drawn at. Default: 0.6.")
+@click.option("--smoothing", type=int,
+              help="Weighted Laplacian smoothing iterations of the mesh (0: raw marching cubes). Default: 25.")
+@click.option("--quiet", is_flag=True, help="No progress bar.")
+@click.option("--json", "as_json", is_flag=True, help="Print the files written and their sizes as JSON on stdout.")
+def surface_command(run_path, output, frame, frame_range, fmt, particle_radius, kernel_radius, cell_size, iso,
+                    smoothing, quiet, as_json):
+    """Reconstruct the fluid's surface in frames of RUN.h5 with splashsurf and write one triangle mesh per
+    frame (closed where the fluid is, vertex normals, the speed interpolated onto it)."""
+    from tqdm import tqdm
+
+    from simulator.surface import surface
+
+    bar = tqdm(total=None, file=sys.stderr, disable=quiet or not sys.stderr.isatty(), leave=False, unit="frame")
+
+    def on_frame(index, done, total):
+        bar.total = total
+        bar.update(1)
+
+    with user_errors():
+        try:
+            summary = surface(run_path, output, frame=frame, frames=frame_range, fmt=fmt, on_frame=on_frame,
+                              particle_radius=particle_radius, kernel_radius=kernel_radius, cell_size=cell_size,
+                              iso=iso, smoothing=smoothing)
+        finally:
+            bar.close()
+    if as_json:
+        print_json(summary)
+        return
+    rows, files = summary["frames"], summary["files"]
+    click.echo(f"wrote {len(files)} {summary['format'].upper()} surface{'s' if len(files) > 1 else ''} of "
+               f"{summary['particles']:,} particles: {files[0]}" + (f" ... {files[-1]}" if len(files) > 1 else ""))
+    click.echo(f"  {sum(r['triangles'] for r in rows) / len(rows):,.0f} triangles a frame, "
+               f"{sum(r['seconds'] for r in rows) / len(rows):.2f} s a frame; particle radius "
+               f"{summary['parameters']['particle_radius']:g} m, kernel radius {summary['parameters']['kernel_radius']:g} m, "
+               f"cell {summary['parameters']['cell_size']:g} m")
+
+
 @main.command("probes", epilog=exit_codes_epilog())
 @click.argument("run_path", metavar="RUN.h5", type=click.Path(path_type=Path))
 @click.option("--scene", "probes_path", type=click.Path(path_type=Path, dir_okay=False),

@@ -56,9 +56,11 @@ def vtk_bytes(frame: dict, comment: str = "") -> bytes:
     return b"".join(parts) + b"\n"
 
 
-def output_paths(output, run_path: Path, indices: list, fmt: str | None) -> tuple[list[Path], str]:
-    """Where each frame goes, and the format. output: a folder (files <run stem>_<frame>.<format>) or a pattern
-    with {frame} (or {}), e.g. out/dam_{frame:04d}.ply, whose suffix also names the format."""
+def output_paths(output, run_path: Path, indices: list, fmt: str | None,
+                 formats: tuple = FORMATS) -> tuple[list[Path], str]:
+    """Where each frame goes, and the format (one of `formats`, the first the default). output: a folder (files
+    <run stem>_<frame>.<format>) or a pattern with {frame} (or {}), e.g. out/dam_{frame:04d}.ply, whose suffix also
+    names the format."""
     text = str(output)
     if "{" in text:
         suffix = Path(text).suffix.lower().lstrip(".")
@@ -75,16 +77,16 @@ def output_paths(output, run_path: Path, indices: list, fmt: str | None) -> tupl
             raise OptionError(f"-o {text}: the pattern gives every frame the same name; put {{frame}} in it")
     else:
         suffix = Path(text).suffix.lower().lstrip(".")
-        if suffix in FORMATS:
+        if suffix in formats:
             if len(indices) > 1:
                 raise OptionError(f"-o {text}: {len(indices)} frames need a folder or a pattern with {{frame}}")
             if fmt is not None and fmt != suffix:
                 raise OptionError(f"-o {text}: the file ends in .{suffix} but the format is {fmt}")
             return [Path(text)], suffix
-        fmt = fmt or "ply"
+        fmt = fmt or formats[0]
         paths = [Path(text) / f"{Path(run_path).stem}_{i:04d}.{fmt}" for i in indices]
-    if fmt not in FORMATS:
-        raise OptionError(f"format {fmt!r}: expected one of {', '.join(FORMATS)}")
+    if fmt not in formats:
+        raise OptionError(f"format {fmt!r}: expected one of {', '.join(formats)}")
     return paths, fmt
 
 

@@ -268,27 +268,53 @@ def render_command(run_path, output, frame, frame_range, quantity, view, size, f
 @click.argument("run_path", metavar="RUN.h5", type=click.Path(path_type=Path))
 @click.option("-o", "--output", required=True, metavar="DIR|PATTERN",
               help="A folder (files <RUN stem>_<frame>.<format>), a pattern with {frame} such as "
-                   "out/dam_{frame:04d}.ply, or one file for one frame.")
+                   "out/dam_{frame:04d}.ply, or one file for one frame. With --obstacles or --voxels: a folder.")
 @click.option("--frame", type=int, help="One frame (from 0; -1 is the last).")
-@click.option("--frames", "frame_range", metavar="A:B[:STEP]", help="Frames A to B (B excluded). Default: all.")
-@click.option("--format", "fmt", type=click.Choice(("ply", "vtk")),
-              help="ply: binary point cloud (splashsurf, MeshLab); vtk: legacy VTK unstructured grid of vertices (ParaView). "
-                   "Default: the pattern's suffix, else ply.")
+@click.option("--frames", "frame_range", metavar="A:B[:STEP]",
+              help="Frames A to B (B excluded). Default: all, or none with --obstacles or --voxels.")
+@click.option("--format", "fmt", type=click.Choice(("ply", "vtk", "obj")),
+              help="ply: binary point cloud (splashsurf, MeshLab); vtk: legacy VTK unstructured grid of vertices (ParaView); "
+                   "obj: obstacles only. Default: the pattern's suffix, else ply.")
+@click.option("--obstacles", is_flag=True,
+              help="Write the scene's objects as placed (scale, rotate, translate), one mesh <RUN stem>_<object>.<format> "
+                   "each, instead of frames (add --frame/--frames for both).")
+@click.option("--voxels", is_flag=True,
+              help="Write the voxel boundary the run felt (solid voxels' faces towards free space) as <RUN stem>_voxels.<format>.")
+@click.option("--cache-dir", type=click.Path(path_type=Path, file_okay=False), envvar="VOXSPH_CACHE",
+              help="Where to look for the run's voxel file (--voxels) when the path it names is gone [env VOXSPH_CACHE].")
 @click.option("--json", "as_json", is_flag=True, help="Print the files written as JSON on stdout.")
-def export_command(run_path, output, frame, frame_range, fmt, as_json):
-    """Write frames of RUN.h5 as point files, one per frame: position, velocity, density and speed per point.
-    The HDF5 file and its .xmf sidecar stay the main format; these are for tools that read PLY or VTK."""
+def export_command(run_path, output, frame, frame_range, fmt, obstacles, voxels, cache_dir, as_json):
+    """Write frames of RUN.h5 as point files, one per frame: position, velocity, density and speed per point;
+    or (--obstacles, --voxels) the scene's objects as meshes. The HDF5 file and its .xmf sidecar (which shows the
+    obstacles too) stay the main format; these are for tools that read PLY, VTK or OBJ."""
     from simulator.export import export
+    from simulator.obstacles import export_obstacles
 
+    from voxelizer.errors import OptionError
+
+    summary = {}
+    frames_too = not (obstacles or voxels) or frame is not None or frame_range is not None
     with user_errors():
-        summary = export(run_path, output, frame=frame, frames=frame_range, fmt=fmt)
+        if frames_too and fmt == "obj":  # refused before anything is written
+            raise OptionError("--format obj: OBJ holds meshes, not point clouds; frames are ply or vtk")
+        if obstacles or voxels:
+            if "{" in str(output) or Path(output).suffix.lower() in (".ply", ".vtk", ".obj"):
+                raise OptionError(f"-o {output}: --obstacles and --voxels write one file per object into a folder; "
+                                  "give a folder")
+            summary = export_obstacles(run_path, Path(output), meshes=obstacles, voxels=voxels, fmt=fmt or "ply",
+                                       cache_directory=cache_dir)
+        if frames_too:
+            summary = {**summary, **export(run_path, output, frame=frame, frames=frame_range, fmt=fmt)}
     if as_json:
         print_json(summary)
         return
-    files = summary["files"]
-    click.echo(f"wrote {len(files)} {summary['format'].upper()} file{'s' if len(files) > 1 else ''} of "
-               f"{summary['particles']:,} points ({summary['bytes']:,} bytes): {files[0]}"
-               + (f" ... {files[-1]}" if len(files) > 1 else ""))
+    for item in summary.get("obstacles", []):
+        click.echo(f"wrote {item['name']}: {item['triangles']:,} triangles into {item['file']}")
+    files = summary.get("files", [])
+    if files:
+        click.echo(f"wrote {len(files)} {summary['format'].upper()} file{'s' if len(files) > 1 else ''} of "
+                   f"{summary['particles']:,} points ({summary['bytes']:,} bytes): {files[0]}"
+                   + (f" ... {files[-1]}" if len(files) > 1 else ""))
 
 
 @main.command("surface", epilog=exit_codes_epilog())

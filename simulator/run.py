@@ -22,6 +22,7 @@ from voxelizer.scene import Scene, load_scene
 from . import observe
 from . import resume as resume_run
 from . import params as sim_params
+from .obstacles import placed_meshes
 from .particles import hydrostatic_densities, in_domain, lattice_count, seed
 from .solver import Solver
 from .writer import TrajectoryWriter, check_output_path, xdmf_path
@@ -222,7 +223,8 @@ def _run_scene(scene, out: Path, end_time, device, neighbors, collision, cache_d
     else:
         first_frame = 1
         writer = TrajectoryWriter(out, solver.n, attributes, series=observers.series() if observers else (),
-                                  statics=observers.statics() if observers else None)
+                                  statics=observers.statics() if observers else None,
+                                  obstacles=placed_meshes(scene))
         worst = {"max_density_error": 0.0, "max_compression": 0.0, "max_expansion": 0.0, "inside_solid": 0,
                  "wall_contacts": 0, "rescued": 0, "energy_gain": 0.0, "energy_change": 0.0}
     steps_before = solver.steps_done

@@ -12,6 +12,7 @@
                                             samples of observe.py (their own rate; attribute "unit" on value),
                                             beside each section's static data (probe points, gauge ends, ...)
     /parameters                             attributes: scene text, parameters, .vox key, versions, device
+    /obstacles/<object>/{vertices (V, 3), triangles (T, 3)}   the scene's meshes as placed (obstacles.py)
 
 The file is open only while a frame is appended: between frames it is closed and consistent, so it can be read
 while the run goes on, and a killed run keeps every frame written before (HDF5's SWMR mode would leave a killed
@@ -26,6 +27,7 @@ import os
 import resource
 import shutil
 from pathlib import Path
+from xml.sax.saxutils import quoteattr
 
 import h5py
 import numpy as np
@@ -45,9 +47,11 @@ OBSERVABLES = ("dt", "max_density_error", "max_compression", "max_expansion", "m
 
 class TrajectoryWriter:
     """series: observe.Series to create under /observables (each appended by `append`'s samples);
-    statics: {group under /observables: {name: value}}: arrays become datasets, scalars attributes."""
+    statics: {group under /observables: {name: value}}: arrays become datasets, scalars attributes.
+    obstacles: {object name: (vertices (V, 3) [m], triangles (T, 3))}, the scene's placed meshes (obstacles.py),
+    stored once under /obstacles so that the XDMF sidecar shows them beside the fluid."""
 
-    def __init__(self, path: Path, n: int, attributes: dict, series=(), statics=None):
+    def __init__(self, path: Path, n: int, attributes: dict, series=(), statics=None, obstacles=None):
         self.path = Path(path)
         self.n = n
         self.path.parent.mkdir(parents=True, exist_ok=True)
@@ -74,6 +78,11 @@ class TrajectoryWriter:
                     target.create_dataset(name, data=np.asarray(value))
                 else:
                     target.attrs[name] = value
+        for name, (vertices, triangles) in (obstacles or {}).items():
+            group = f.create_group(f"obstacles/{name}")
+            for key, data, dtype in (("vertices", vertices, np.float32), ("triangles", triangles, np.int32)):
+                group.create_dataset(key, data=np.asarray(data, dtype).reshape(-1, 3), compression="gzip",
+                                     compression_opts=1, chunks=True if len(data) else None)
         f.attrs["frames_complete"] = 0
         f.close()
         self.frames = 0
@@ -124,9 +133,10 @@ class TrajectoryWriter:
                     dataset[self.frames] = item
             self._append_samples(f, samples or {}, dt)
             times = f["particles/fluid/position/time"][:]
+            obstacles = [(name, len(g["vertices"]), len(g["triangles"])) for name, g in f.get("obstacles", {}).items()]
             f.attrs["frames_complete"] = self.frames + 1
         self.frames += 1
-        write_xdmf(self.path, self.n, self.frames, times)
+        write_xdmf(self.path, self.n, self.frames, times, obstacles)
 
     def _check_room(self) -> None:
         """Refuse (ResourceError) a frame the disk or the file-size limit may not hold, before writing any of it:
@@ -185,8 +195,10 @@ def xdmf_path(h5_path: Path) -> Path:
     return Path(h5_path).with_suffix(".xmf")
 
 
-def write_xdmf(h5_path: Path, n: int, frames: int, times) -> None:
-    """A temporal collection of point clouds pointing into the HDF5 file (rewritten after each frame)."""
+def write_xdmf(h5_path: Path, n: int, frames: int, times, obstacles=()) -> None:
+    """A temporal collection of point clouds pointing into the HDF5 file (rewritten after each frame), then one
+    static triangle grid per obstacle, (name, vertices, triangles) of /obstacles/<name> (a reader shows those at
+    every time: ParaView opens the fluid and the scene's objects as blocks of one dataset)."""
     name = Path(h5_path).name
     grids = []
     for f in range(frames):
@@ -208,9 +220,16 @@ def write_xdmf(h5_path: Path, n: int, frames: int, times) -> None:
             f'<Attribute Name="velocity" AttributeType="Vector" Center="Node">{slab("velocity", 3)}</Attribute>'
             f'<Attribute Name="density" AttributeType="Scalar" Center="Node">{slab("density", 0)}</Attribute>'
             f'<Attribute Name="pressure" AttributeType="Scalar" Center="Node">{slab("pressure", 0)}</Attribute></Grid>')
+    statics = [
+        f'<Grid Name={quoteattr("obstacle " + obstacle)} GridType="Uniform">'
+        f'<Topology TopologyType="Triangle" NumberOfElements="{t}">'
+        f'<DataItem Dimensions="{t} 3" NumberType="Int" Precision="4" Format="HDF">{name}:/obstacles/{obstacle}/triangles'
+        f'</DataItem></Topology><Geometry GeometryType="XYZ">'
+        f'<DataItem Dimensions="{v} 3" NumberType="Float" Precision="4" Format="HDF">{name}:/obstacles/{obstacle}/vertices'
+        f'</DataItem></Geometry></Grid>' for obstacle, v, t in obstacles if v and t]
     text = ('<?xml version="1.0"?>\n<Xdmf Version="3.0"><Domain>'
             '<Grid Name="fluid" GridType="Collection" CollectionType="Temporal">\n'
-            + "\n".join(grids) + "\n</Grid></Domain></Xdmf>\n")
+            + "\n".join(grids) + "\n</Grid>" + "".join(f"\n{g}" for g in statics) + "</Domain></Xdmf>\n")
     target = xdmf_path(h5_path)
     tmp = target.with_name(f".{target.name}.tmp")
     tmp.write_text(text)

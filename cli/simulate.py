@@ -243,8 +243,11 @@ def _list_cases(sweep, output, as_json) -> None:
 @click.option("--fps", type=POSITIVE_NUMBER, default=10.0, show_default=True, help="Movie frames per second.")
 @click.option("--cache-dir", type=click.Path(path_type=Path, file_okay=False), envvar="VOXSPH_CACHE",
               help="Where to look for the run's voxel file when the path it names is gone [env VOXSPH_CACHE].")
+@click.option("--surface", is_flag=True,
+              help="Draw the fluid's surface (splashsurf, as `simulate surface`) and the scene's objects as shaded "
+                   "meshes, instead of particles.")
 @click.option("--json", "as_json", is_flag=True, help="Print what was drawn as JSON on stdout.")
-def render_command(run_path, output, frame, frame_range, quantity, view, size, fps, cache_dir, as_json):
+def render_command(run_path, output, frame, frame_range, quantity, view, size, fps, cache_dir, surface, as_json):
     """Draw frames of RUN.h5: particles coloured by speed or density error, over the scene's boundary (from the
     run's voxel file; without it, the domain box and a note). Offscreen: no display needed."""
     from simulator.render import render
@@ -252,7 +255,7 @@ def render_command(run_path, output, frame, frame_range, quantity, view, size, f
 
     with user_errors():
         summary = render(run_path, output, frame=frame, frames=frame_range, quantity=quantity, view=view,
-                         size=picture.parse_size(size), fps=fps, cache_directory=cache_dir)
+                         size=picture.parse_size(size), fps=fps, cache_directory=cache_dir, surface=surface)
     if as_json:
         print_json(summary)
         return

@@ -87,7 +87,7 @@ def _surface_voxels(grid) -> np.ndarray:
 class FrameRenderer:
     """A figure with what stays the same from frame to frame (boundary, box, colour bar); `draw` adds particles."""
 
-    def __init__(self, run, *, quantity, view, size, scale, grid, note, box):
+    def __init__(self, run, *, quantity, view, size, scale, grid, note, box, surface=False):
         self.run, self.quantity, self.view = run, quantity, view
         self.camera = Camera(view, run.attributes.get("parameters", {}).get("gravity", (0.0, -9.81, 0.0)))
         self.fig = picture.figure(size)
@@ -105,7 +105,7 @@ class FrameRenderer:
         self.ax.set_xlim(lo[0] - pad, hi[0] + pad)
         self.ax.set_ylim(lo[1] - pad, hi[1] + pad)
         self.ax.set_aspect("equal")
-        if grid is not None:
+        if grid is not None and not surface:  # --surface draws the objects as meshes, in its own layer
             self._draw_boundary(grid)
         if view == "iso":
             self.ax.set_axis_off()
@@ -114,7 +114,8 @@ class FrameRenderer:
             self.ax.set_xlabel(f"{picture.AXIS_NAMES[u]} [m]")
             self.ax.set_ylabel(f"{picture.AXIS_NAMES[v]} [m]")
         self.fig.colorbar(self.mappable, ax=self.ax, shrink=0.9).set_label(label)
-        self.fig.supxlabel(note, fontsize=7, color="0.35")
+        self.note = note
+        note_text = self.fig.supxlabel(note, fontsize=7, color="0.35")
         self.fig.suptitle(" ", fontsize=10)  # reserve the title's line: the layout must not move between frames
         self.fig.canvas.draw()  # lays the figure out once, then keeps it: a movie's frames must not jitter
         self.fig.set_layout_engine("none")
@@ -124,6 +125,13 @@ class FrameRenderer:
         self.marker = (diameter * 72.0 / picture.DPI) ** 2
         self.voxel_marker = self.marker * (grid.voxel_size / spacing) ** 2 if grid is not None else self.marker
         self.particles = None
+        self.surface = None
+        if surface:
+            from .render_surface import SurfaceLayer
+
+            self.surface = SurfaceLayer(run, self.camera, grid, pixel=1.0 / (unit[0] - origin[0]))
+            self.note = f"{note}; {self.surface.note}"
+            note_text.set_text(self.note)
 
     def _draw_boundary(self, grid) -> None:
         if self.view == "iso":
@@ -139,6 +147,8 @@ class FrameRenderer:
     def draw(self, frame: dict) -> np.ndarray:
         """Pixels of `frame` (runfile.Run.frame), uint8 (H, W, 3)."""
         values = colour_values(frame, self.quantity, self.run.rest_density(), stiffness(self.run))
+        if self.surface is not None:
+            return self._draw_surface(frame, values)
         screen, depth = self.camera.project(frame["position"])
         colours = self.mappable.to_rgba(values)
         background_screen, background_depth = self.background
@@ -153,6 +163,19 @@ class FrameRenderer:
                                          linewidths=0, marker="o", zorder=2)
         self.fig.suptitle(f"{self.run.name}: frame {frame['index']} (of 0-{self.run.frames - 1}), "
                           f"t = {frame['time']:.3f} s, {len(values):,} particles", fontsize=10)
+        return picture.pixels(self.fig)
+
+
+    def _draw_surface(self, frame: dict, values: np.ndarray) -> np.ndarray:
+        from matplotlib.collections import PolyCollection
+
+        polygons, rgb = self.surface.polygons(frame, values, self.mappable)
+        if self.particles is not None:
+            self.particles.remove()
+        self.particles = self.ax.add_collection(PolyCollection(polygons, facecolors=rgb, edgecolors=rgb,
+                                                               linewidths=0.2, zorder=2))
+        self.fig.suptitle(f"{self.run.name}: frame {frame['index']} (of 0-{self.run.frames - 1}), "
+                          f"t = {frame['time']:.3f} s, surface of {len(values):,} particles", fontsize=10)
         return picture.pixels(self.fig)
 
 
@@ -174,7 +197,7 @@ def colour_scale(run, indices, quantity) -> tuple[float, float]:
 
 
 def render(path, output=None, *, frame=None, frames=None, quantity="speed", view="z", size=DEFAULT_SIZE, fps=10.0,
-           cache_directory=None) -> dict:
+           cache_directory=None, surface=False) -> dict:
     """Draw frames of the run at `path` into a PNG (one frame) or a GIF / MP4 (several). Returns a summary.
 
     Default frames: the last for a PNG, all for a movie; default output: <run stem>.png, or .gif for several
@@ -202,7 +225,7 @@ def render(path, output=None, *, frame=None, frames=None, quantity="speed", view
         note += " (the scene names no domain: box of the first frame's particles)"
     scale = colour_scale(run, indices, quantity)
     renderer = FrameRenderer(run, quantity=quantity, view=view, size=size, scale=scale, grid=grid, note=note,
-                             box=box[:2])
+                             box=box[:2], surface=surface)
     drawn = time.perf_counter()
     images = (renderer.draw(first if i == indices[0] else run.frame(i)) for i in indices)  # drawn as written
     file_bytes = picture.write_images(output, images, fps=fps)
@@ -212,6 +235,6 @@ def render(path, output=None, *, frame=None, frames=None, quantity="speed", view
         "particles": run.particles, "size": list(size), "view": view, "color": quantity,
         "color_range": list(scale), "color_label": COLOURS[quantity][0], "boundary": grid is not None,
         "voxel_file": str(voxel_file) if voxel_file else None,
-        "note": note, "fps": fps if len(indices) > 1 else None, "file_bytes": file_bytes,
+        "note": renderer.note, "fps": fps if len(indices) > 1 else None, "file_bytes": file_bytes, "surface": surface,
         "seconds_per_frame": round(per_frame, 4), "wall_s": round(time.perf_counter() - started, 4),
     }

@@ -68,18 +68,21 @@ def surface_params(run: Run, particle_radius=None, kernel_radius=None, cell_size
     return SurfaceParams(radius, support, cell, iso, int(smoothing))
 
 
-def reconstruct(positions: np.ndarray, velocities: np.ndarray, p: SurfaceParams, rest_density: float):
+def reconstruct(positions: np.ndarray, velocities: np.ndarray, p: SurfaceParams, rest_density: float, values=None):
     """(vertices (V, 3), triangles (T, 3), {"normals": (V, 3), "speed": (V,)}) of the surface of `positions`;
-    particles with non-finite positions (a diverged run) are left out."""
+    values: (N,) more per-particle numbers to interpolate onto it (fields["values"]). Particles with non-finite
+    positions (a diverged run) are left out."""
     import pysplashsurf  # imported here: the other commands do not need it loaded
 
     keep = np.all(np.isfinite(positions), axis=1)
     points = np.ascontiguousarray(positions[keep], np.float64)
     if len(points) == 0:
         return np.zeros((0, 3)), np.zeros((0, 3), np.int64), {}
-    speed = np.ascontiguousarray(np.linalg.norm(velocities[keep], axis=1), np.float64)
+    interpolated = {"speed": np.ascontiguousarray(np.linalg.norm(velocities[keep], axis=1), np.float64)}
+    if values is not None:
+        interpolated["values"] = np.ascontiguousarray(np.nan_to_num(np.asarray(values)[keep]), np.float64)
     mesh, _ = pysplashsurf.reconstruction_pipeline(
-        points, attributes_to_interpolate={"speed": speed}, particle_radius=p.particle_radius,
+        points, attributes_to_interpolate=interpolated, particle_radius=p.particle_radius,
         rest_density=rest_density, smoothing_length=0.5 * p.kernel_radius / p.particle_radius,
         cube_size=p.cell_size / p.particle_radius, iso_surface_threshold=p.iso, subdomain_grid=True,
         mesh_cleanup=True, mesh_smoothing_weights=p.smoothing > 0, mesh_smoothing_iters=p.smoothing or None,
@@ -88,8 +91,9 @@ def reconstruct(positions: np.ndarray, velocities: np.ndarray, p: SurfaceParams,
     triangles = np.asarray(mesh.mesh.triangles, np.int64).reshape(-1, 3)
     attributes = mesh.point_attributes
     fields = {"normals": np.asarray(attributes["normals"]).reshape(-1, 3)} if len(vertices) else {}
-    if len(vertices) and "speed" in attributes:
-        fields["speed"] = np.asarray(attributes["speed"]).reshape(-1)
+    for name in interpolated:
+        if len(vertices) and name in attributes:
+            fields[name] = np.asarray(attributes[name]).reshape(-1)
     return vertices, triangles, fields
 
 

@@ -132,6 +132,38 @@ def test_boundary_from_the_voxel_file_else_the_domain_box_and_a_note(run_file, t
     assert a[patch].mean() < 235 and b[patch].mean() > 250, (a[patch].mean(), b[patch].mean())
 
 
+def pixel_at(image, run_file, point, size=(1000, 700)):
+    """The RGB at world point (x, y) of a z view of the run's picture of `size`."""
+    (col, row) = renderer(open_run(run_file), size=size).ax.transData.transform(point)
+    return image[size[1] - int(row), int(col), :3].astype(int)
+
+
+def test_surface_picture_shades_the_fluid_by_speed_and_draws_the_obstacle_mesh(run_file, tmp_path):
+    out = tmp_path / "surface.png"
+    result = cli("render", run_file, "-o", out, "--surface", "--frame", 0, "--json")
+    assert result.exit_code == 0, result.output
+    summary = json.loads(result.stdout)
+    assert summary["surface"] and "objects: the scene's meshes" in summary["note"]
+    image = imageio.imread(out)
+    obstacle = pixel_at(image, run_file, (0.40, 0.06))  # the box, x 0.35-0.45 m, y 0-0.12 m
+    fluid = pixel_at(image, run_file, (0.09, 0.15))  # frame 0's block, x 0-0.18 m, y 0-0.3 m
+    empty = pixel_at(image, run_file, (0.27, 0.36))
+    assert obstacle.max() - obstacle.min() < 15 and obstacle.mean() < 230, f"obstacle {obstacle}: shaded grey"
+    assert fluid.max() - fluid.min() > 40, f"fluid {fluid}: a colour of the speed's map, not grey"
+    assert empty.min() > 245, f"between them {empty}: white"
+    # a run that stores neither its meshes nor its scene: the voxel boundary stands in for the objects
+    bare = tmp_path / "bare.h5"
+    bare.write_bytes(run_file.read_bytes())
+    with h5py.File(bare, "a") as f:
+        del f["obstacles"]
+        del f["parameters"].attrs["scene_text"]
+    result = cli("render", bare, "-o", tmp_path / "bare.png", "--surface", "--frame", 0, "--json")
+    assert result.exit_code == 0, result.output
+    assert "objects: the voxel boundary" in json.loads(result.stdout)["note"]
+    voxels = pixel_at(imageio.imread(tmp_path / "bare.png"), run_file, (0.40, 0.06))
+    assert voxels.max() - voxels.min() < 15 and voxels.mean() < 230, f"voxel boundary {voxels}: shaded grey"
+
+
 def test_gif_has_the_asked_frames_and_one_colour_scale(run_file, tmp_path):
     out = tmp_path / "movie.gif"
     result = cli("render", run_file, "-o", out, "--frames", "0:5:2", "--size", "320x240", "--fps", 5, "--json")

@@ -196,10 +196,18 @@ def xdmf_path(h5_path: Path) -> Path:
 
 
 def write_xdmf(h5_path: Path, n: int, frames: int, times, obstacles=()) -> None:
-    """A temporal collection of point clouds pointing into the HDF5 file (rewritten after each frame), then one
-    static triangle grid per obstacle, (name, vertices, triangles) of /obstacles/<name> (a reader shows those at
-    every time: ParaView opens the fluid and the scene's objects as blocks of one dataset)."""
+    """A temporal collection of point clouds pointing into the HDF5 file (rewritten after each frame). With
+    obstacles, (name, vertices, triangles) of /obstacles/<name>, each frame is a spatial collection of the point
+    cloud and one triangle grid per obstacle (the same datasets every frame): ParaView opens the fluid and the
+    scene's objects as blocks of one dataset."""
     name = Path(h5_path).name
+    statics = "".join(
+        f'<Grid Name={quoteattr("obstacle " + obstacle)} GridType="Uniform">'
+        f'<Topology TopologyType="Triangle" NumberOfElements="{t}">'
+        f'<DataItem Dimensions="{t} 3" NumberType="Int" Precision="4" Format="HDF">{name}:/obstacles/{obstacle}/triangles'
+        f'</DataItem></Topology><Geometry GeometryType="XYZ">'
+        f'<DataItem Dimensions="{v} 3" NumberType="Float" Precision="4" Format="HDF">{name}:/obstacles/{obstacle}/vertices'
+        f'</DataItem></Geometry></Grid>' for obstacle, v, t in obstacles if v and t)
     grids = []
     for f in range(frames):
         def slab(dataset, cols):
@@ -213,23 +221,19 @@ def write_xdmf(h5_path: Path, n: int, frames: int, times, obstacles=()) -> None:
                     f'<DataItem Dimensions="3 {rank}" Format="XML">{start} {stride} {count}</DataItem>'
                     f'<DataItem Dimensions="{full}" NumberType="Float" Precision="4" Format="HDF">'
                     f'{name}:/particles/fluid/{dataset}/value</DataItem></DataItem>')
-        grids.append(
-            f'<Grid Name="frame{f}" GridType="Uniform"><Time Value="{float(times[f]):.9g}"/>'
-            f'<Topology TopologyType="Polyvertex" NumberOfElements="{n}"/>'
-            f'<Geometry GeometryType="XYZ">{slab("position", 3)}</Geometry>'
-            f'<Attribute Name="velocity" AttributeType="Vector" Center="Node">{slab("velocity", 3)}</Attribute>'
-            f'<Attribute Name="density" AttributeType="Scalar" Center="Node">{slab("density", 0)}</Attribute>'
-            f'<Attribute Name="pressure" AttributeType="Scalar" Center="Node">{slab("pressure", 0)}</Attribute></Grid>')
-    statics = [
-        f'<Grid Name={quoteattr("obstacle " + obstacle)} GridType="Uniform">'
-        f'<Topology TopologyType="Triangle" NumberOfElements="{t}">'
-        f'<DataItem Dimensions="{t} 3" NumberType="Int" Precision="4" Format="HDF">{name}:/obstacles/{obstacle}/triangles'
-        f'</DataItem></Topology><Geometry GeometryType="XYZ">'
-        f'<DataItem Dimensions="{v} 3" NumberType="Float" Precision="4" Format="HDF">{name}:/obstacles/{obstacle}/vertices'
-        f'</DataItem></Geometry></Grid>' for obstacle, v, t in obstacles if v and t]
+        time = f'<Time Value="{float(times[f]):.9g}"/>'
+        fluid = (f'<Grid Name="{"fluid" if statics else f"frame{f}"}" GridType="Uniform">{"" if statics else time}'
+                 f'<Topology TopologyType="Polyvertex" NumberOfElements="{n}"/>'
+                 f'<Geometry GeometryType="XYZ">{slab("position", 3)}</Geometry>'
+                 f'<Attribute Name="velocity" AttributeType="Vector" Center="Node">{slab("velocity", 3)}</Attribute>'
+                 f'<Attribute Name="density" AttributeType="Scalar" Center="Node">{slab("density", 0)}</Attribute>'
+                 f'<Attribute Name="pressure" AttributeType="Scalar" Center="Node">{slab("pressure", 0)}</Attribute></Grid>')
+        # with obstacles, each time is a spatial collection of the particles and the objects (XDMF's multiblock)
+        grids.append(f'<Grid Name="frame{f}" GridType="Collection" CollectionType="Spatial">{time}{fluid}{statics}</Grid>'
+                     if statics else fluid)
     text = ('<?xml version="1.0"?>\n<Xdmf Version="3.0"><Domain>'
             '<Grid Name="fluid" GridType="Collection" CollectionType="Temporal">\n'
-            + "\n".join(grids) + "\n</Grid>" + "".join(f"\n{g}" for g in statics) + "</Domain></Xdmf>\n")
+            + "\n".join(grids) + "\n</Grid></Domain></Xdmf>\n")
     target = xdmf_path(h5_path)
     tmp = target.with_name(f".{target.name}.tmp")
     tmp.write_text(text)

@@ -16,6 +16,7 @@ from click.testing import CliRunner
 from cli.simulate import main
 from simulator.obstacles import voxel_surface
 from simulator.run import run_scene
+from simulator.runfile import open_run
 
 VOXEL = 0.02
 SCENE = f"""
@@ -64,9 +65,13 @@ def placed_box() -> trimesh.Trimesh:
 
 def test_the_sidecar_shows_the_placed_mesh_as_a_grid_a_xdmf_reader_parses(run_file, tmp_path):
     root = ET.parse(run_file.with_suffix(".xmf")).getroot()
-    grids = root.find("Domain").findall("Grid")
-    assert [g.get("Name") for g in grids] == ["fluid", "obstacle block"]
-    obstacle = grids[1]
+    (series,) = root.find("Domain").findall("Grid")
+    frames = series.findall("Grid")  # each time: a spatial collection of the particles and the block
+    assert len(frames) == open_run(run_file).frames
+    for frame in frames:
+        assert frame.get("CollectionType") == "Spatial" and frame.find("Time") is not None
+        assert [g.get("Name") for g in frame.findall("Grid")] == ["fluid", "obstacle block"]
+    obstacle = frames[-1].findall("Grid")[1]
     with h5py.File(run_file, "r") as f:
         for item in obstacle.iter("DataItem"):
             name, dataset = item.text.strip().split(":")
@@ -150,6 +155,7 @@ def test_a_scene_without_objects_says_so(tmp_path):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         run_scene(tmp_path / "pool.toml", output=tmp_path / "pool.h5", device="cpu", cache_directory=tmp_path / "c")
-    assert [g.get("Name") for g in ET.parse(tmp_path / "pool.xmf").getroot().find("Domain")] == ["fluid"]
+    series = ET.parse(tmp_path / "pool.xmf").getroot().find("Domain/Grid")
+    assert {g.get("GridType") for g in series.findall("Grid")} == {"Uniform"}, "no objects: frames as they were"
     result = cli("export", tmp_path / "pool.h5", "-o", tmp_path / "out", "--obstacles")
     assert result.exit_code != 0 and "the scene has no [[object]]" in result.output, result.output

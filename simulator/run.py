@@ -70,6 +70,9 @@ def prepare(scene_path, *, device=None, neighbors="sorted", collision="swept", c
     """Scene (a file, or a Scene already loaded: a sweep's case) → voxel file (cached) → particles → solver.
     Raises the input errors run_scene lists."""
     scene = scene_path if isinstance(scene_path, Scene) else load_scene(scene_path)
+    if scene.emitters or scene.sinks:  # issue 19: read and checked (flows.py, emitters.py); the solver is next
+        raise SceneError(f"{scene.path}: [[emitter]] and [[sink]] are read and checked, but this version's solver "
+                         "does not run them yet (issue 19); remove them to run the scene")
     on_stage("voxel file")
     outcome = pipeline.voxelize(pipeline.request_for_scene(scene), cache_directory=cache_directory, device=device)
     grid = voxelizer.load(outcome.path)

@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
+from . import flows
 from .errors import InputFileError, SceneError
 
 FLUID_SIDES = ("outside", "inside")
@@ -77,7 +78,7 @@ class Scene:
     domain: (lower, upper) [m] walls of the simulation, or None to fit the objects and fluid with a margin.
     physics, time, output: the simulator's sections as validated dicts (keys in docs/scene-format.md).
     probes, gauges: the [[probe]] and [[gauge]] sections; forces: the [forces] section as a dict, or None when
-    the scene asks for no forces.
+    the scene asks for no forces. emitters, sinks: flows.Emitter and flows.Sink of [[emitter]] and [[sink]].
     """
 
     path: Path
@@ -94,6 +95,8 @@ class Scene:
     probes: tuple = ()
     gauges: tuple = ()
     forces: dict | None = None
+    emitters: tuple = ()
+    sinks: tuple = ()
 
     def default_voxel_size(self) -> float:
         """One voxel per particle spacing: finer grids cost memory without stopping more particles."""
@@ -123,6 +126,9 @@ _LINE = (lambda v: isinstance(v, dict) and set(v) == {"start", "end", "count"} a
          and _VEC3[0](v["end"]) and isinstance(v["count"], int) and not isinstance(v["count"], bool)
          and 2 <= v["count"] <= MAX_PROBE_POINTS,
          f"a table {{start = [x, y, z], end = [x, y, z], count = N}} with 2 ≤ N ≤ {MAX_PROBE_POINTS:,}")
+_PAIR = (lambda v: isinstance(v, list) and len(v) == 2 and all(_POSITIVE[0](x) for x in v),
+         "a list of 2 positive numbers [a, b]")
+_FACE = (lambda v: v in flows.FACES, "one of " + ", ".join(f'"{f}"' for f in flows.FACES))
 _BOX = (lambda v: isinstance(v, dict) and set(v) == {"min", "max"} and _VEC3[0](v["min"]) and _VEC3[0](v["max"])
         and all(a < b for a, b in zip(v["min"], v["max"])), "a table {min = [x, y, z], max = [x, y, z]} with min < max")
 
@@ -160,9 +166,15 @@ SCHEMA = {
               "rate": (_POSITIVE, None)},
     "gauge": {"name": (_NAME, None), "start": (_VEC3, None), "end": (_VEC3, None), "rate": (_POSITIVE, None)},
     "forces": {"rate": (_POSITIVE, None), "about": (_VEC3, None)},
+    # where fluid enters and leaves (flows.py): a nozzle, a box or a domain face
+    "emitter": {"name": (_NAME, None), "centre": (_VEC3, None), "normal": (_VEC3, None), "radius": (_POSITIVE, None),
+                "size": (_PAIR, None), "speed": (_POSITIVE, None), "rate": (_POSITIVE, None),
+                "start": (_NONNEG, 0.0), "stop": (_POSITIVE, None)},
+    "sink": {"name": (_NAME, None), "min": (_VEC3, None), "max": (_VEC3, None), "face": (_FACE, None)},
 }
-_REQUIRED = {"scene": ("particle_spacing",), "object": ("mesh",), "fluid": ("min", "max"), "gauge": ("start", "end")}
-_ARRAYS = ("object", "fluid", "probe", "gauge")  # written [[object]], [[fluid]], ...: arrays of tables
+_REQUIRED = {"scene": ("particle_spacing",), "object": ("mesh",), "fluid": ("min", "max"), "gauge": ("start", "end"),
+             "emitter": ("centre", "normal")}
+_ARRAYS = ("object", "fluid", "probe", "gauge", "emitter", "sink")  # written [[object]], ...: arrays of tables
 
 
 def _section(raw, name: str, where: str) -> dict:
@@ -301,9 +313,9 @@ def scene_from_dict(raw: dict, path, text: str | None = None) -> Scene:
         raise SceneError(f"{where}: unknown section '{unknown[0]}'; allowed: {', '.join(SCHEMA)}")
     if "scene" not in raw:
         raise SceneError(f"{where}: needs a [scene] table with particle_spacing")
-    if "object" not in raw and "fluid" not in raw:
-        raise SceneError(f"{where}: needs at least one [[object]] or [[fluid]]")
-    for name in ("object", "fluid"):
+    if "object" not in raw and "fluid" not in raw and "emitter" not in raw:
+        raise SceneError(f"{where}: needs at least one [[object]], [[fluid]] or [[emitter]]")
+    for name in ("object", "fluid", "emitter", "sink"):
         if name in raw and not (isinstance(raw[name], list) and raw[name]):
             raise SceneError(f"{where}: '{name}' must be an array of tables, written [[{name}]]")
     scene = _section(raw["scene"], "scene", where)
@@ -346,6 +358,10 @@ def scene_from_dict(raw: dict, path, text: str | None = None) -> Scene:
         particle_spacing=float(scene["particle_spacing"]),
         voxel_size=scene["voxel_size"], domain=(tuple(domain["min"]), tuple(domain["max"])) if domain else None,
         objects=tuple(objects), fluid=tuple(blocks),
+        emitters=tuple(flows.emitter_from(_section(e, "emitter", f"{where}: emitter {n + 1}"), n, where)
+                       for n, e in enumerate(raw.get("emitter", []))),
+        sinks=tuple(flows.sink_from(_section(e, "sink", f"{where}: sink {n + 1}"), n, where)
+                    for n, e in enumerate(raw.get("sink", []))),
         physics=physics, time=_section(raw.get("time", {}), "time", where),
         output=_section(raw.get("output", {}), "output", where),
         **observations_from_dict(raw, where),

@@ -1,0 +1,87 @@
+"""Emitters at the scene's spacing (issue 19): each nozzle's lattice, the times its layers enter, and the
+particle capacity a run allocates once for all it will emit.
+
+The column stays continuous because layers enter one spacing apart along the flow: layer k is due at
+t_k = start + k s / speed, and when it enters at the first step at or after t_k it is placed where it would be
+had it entered exactly then (advanced by speed · (t − t_k) along the normal), so the gap to the layer before is
+one spacing, whatever the time step. The volume rate is then exactly points · s² · speed (a particle stands for
+s³ of water); a `rate` sets the speed from the nozzle's actual point count, not its nominal area.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+
+from voxelizer.errors import SceneError
+from voxelizer.flows import Emitter
+
+
+@dataclasses.dataclass(frozen=True)
+class Nozzle:
+    """An emitter resolved at spacing s: points (P, 3) [m] of one layer on its plane, velocity (3,) [m/s],
+    interval s / speed [s] between layers, start and stop [s] (layers due before stop enter)."""
+
+    name: str
+    points: np.ndarray
+    velocity: np.ndarray
+    interval: float
+    start: float
+    stop: float
+    spacing: float
+
+    @property
+    def speed(self) -> float:
+        return float(np.linalg.norm(self.velocity))
+
+    @property
+    def volume_rate(self) -> float:
+        """[m³/s] the nozzle lets in while open."""
+        return len(self.points) * self.spacing**2 * self.speed
+
+    def layers_due(self, t: float) -> int:
+        """How many layers have entered by time t (those due at t_k ≤ t, t_k < stop)."""
+        if t < self.start:
+            return 0
+        before_stop = max(int(math.ceil((self.stop - self.start) / self.interval - 1e-9)), 0)  # t_k < stop
+        return min(int(math.floor((t - self.start) / self.interval + 1e-9)) + 1, before_stop)
+
+    def layer(self, k: int, t: float) -> np.ndarray:
+        """Positions (P, 3) [m] of layer k entering at time t ≥ t_k: where it would be had it entered at t_k."""
+        due = self.start + k * self.interval
+        return self.points + self.velocity * max(t - due, 0.0)
+
+
+def nozzle_points(emitter: Emitter, spacing: float) -> np.ndarray:
+    """The lattice of one layer (P, 3) [m]: a square lattice of pitch `spacing` in the nozzle's plane about its
+    centre, the points inside the disc (radius) or filling the rectangle (size, rounded to whole spacings)."""
+    a, b = emitter.axes()
+    if emitter.radius is not None:
+        reach = int(math.floor(emitter.radius / spacing))
+        i, j = np.meshgrid(np.arange(-reach, reach + 1), np.arange(-reach, reach + 1), indexing="ij")
+        keep = (i * i + j * j) * spacing**2 <= emitter.radius**2 * (1 + 1e-9)
+        u, v = i[keep] * spacing, j[keep] * spacing
+    else:
+        counts = [max(int(round(side / spacing)), 1) for side in emitter.size]
+        i, j = np.meshgrid(np.arange(counts[0]), np.arange(counts[1]), indexing="ij")
+        u = (i.ravel() - (counts[0] - 1) / 2) * spacing
+        v = (j.ravel() - (counts[1] - 1) / 2) * spacing
+    return np.asarray(emitter.centre, float) + np.outer(u, a) + np.outer(v, b)
+
+
+def resolve(emitter: Emitter, spacing: float, end: float, where: str = "") -> Nozzle:
+    """The emitter at `spacing` for a run ending at `end` [s]. Raises SceneError when it lets nothing in."""
+    points = nozzle_points(emitter, spacing)
+    if len(points) == 0:  # a disc narrower than half a spacing holds only its centre, so never: kept as a guard
+        raise SceneError(f"{where}emitter '{emitter.name}' holds no lattice point at spacing {spacing:g} m")
+    speed = emitter.speed if emitter.speed is not None else emitter.rate / (len(points) * spacing**2)
+    stop = end if emitter.stop is None else min(emitter.stop, end)
+    return Nozzle(emitter.name, points, speed * np.asarray(emitter.normal, float), spacing / speed,
+                  emitter.start, stop, spacing)
+
+
+def capacity(nozzles, seeded: int, end: float) -> int:
+    """Particles a run must hold: those seeded plus every layer each nozzle lets in by `end`."""
+    return seeded + sum(n.layers_due(end) * len(n.points) for n in nozzles)

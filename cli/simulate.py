@@ -114,6 +114,9 @@ def scene_command(scene_path, output, end_time, device, neighbors, collision, ca
                f"in {summary['wall_s']:.1f} s ({summary['steps_per_s']:.0f} steps/s, "
                f"{summary['particle_steps_per_s']:.3g} particle-steps/s)")
     click.echo(f"  voxel file {'from cache' if summary['vox_from_cache'] else 'voxelized'}: {summary['vox_path']}")
+    if "emitted" in summary:
+        click.echo(f"  emitters and sinks: {summary['emitted']:,} particles emitted, {summary['removed']:,} removed, "
+                   f"{summary['particles']:,} in the scene at the end (room for {summary['capacity']:,})")
     if removed["outside_domain"] or removed["inside_solid"]:
         click.echo(f"  removed at start: {removed['inside_solid']:,} inside solids, "
                    f"{removed['outside_domain']:,} outside the domain")

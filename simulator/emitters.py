@@ -46,6 +46,8 @@ class Nozzle:
         if t < self.start:
             return 0
         before_stop = max(int(math.ceil((self.stop - self.start) / self.interval - 1e-9)), 0)  # t_k < stop
+        if t >= self.stop:
+            return before_stop
         return min(int(math.floor((t - self.start) / self.interval + 1e-9)) + 1, before_stop)
 
     def layer(self, k: int, t: float) -> np.ndarray:

@@ -106,7 +106,11 @@ def export(path, output, *, frame=None, frames=None, fmt=None) -> dict:
     written, done = 0, []
     try:
         for index, target in zip(indices, paths):
-            data = encode(run.frame(index), f"voxsph {run.name} frame {index} t = {run.times[index]:.6g} s")
+            frame = run.frame(index)
+            live = np.all(np.isfinite(frame["position"]), axis=1)  # emitters: slots not emitted yet or removed
+            if not live.all():
+                frame = {name: value[live] if isinstance(value, np.ndarray) else value for name, value in frame.items()}
+            data = encode(frame, f"voxsph {run.name} frame {index} t = {run.times[index]:.6g} s")
             write_atomic(target, data)
             done.append(target)
             written += len(data)

@@ -76,10 +76,11 @@ class LinkedCells:
         self.next = wp.empty(n, dtype=wp.int32, device=device)
         self.device = device
 
-    def build(self, x, v, ids, x_out, v_out, ids_out, rho=None, rho_out=None):
-        """Fills the lists for positions x; leaves the state where it is (returns False: nothing reordered)."""
+    def build(self, x, v, ids, x_out, v_out, ids_out, rho=None, rho_out=None, n=None):
+        """Fills the lists for the first n (default all) positions x; leaves the state where it is (returns False:
+        nothing reordered)."""
         self.head.fill_(-1)
-        wp.launch(push_to_cell_lists, dim=x.shape[0], device=self.device, inputs=[x, self.grid],
+        wp.launch(push_to_cell_lists, dim=x.shape[0] if n is None else n, device=self.device, inputs=[x, self.grid],
                   outputs=[self.head, self.next])
         return False
 
@@ -104,11 +105,11 @@ class SortedCells:
         self.no_density = wp.empty(0, dtype=float, device=device)  # what the reorder gets when none is carried
         self.device = device
 
-    def build(self, x, v, ids, x_out, v_out, ids_out, rho=None, rho_out=None):
-        """Sorts x, v, ids (and rho, when given) by cell into the *_out arrays (returns True: the caller swaps
-        them in)."""
+    def build(self, x, v, ids, x_out, v_out, ids_out, rho=None, rho_out=None, n=None):
+        """Sorts the first n (default all) of x, v, ids (and rho, when given) by cell into the *_out arrays
+        (returns True: the caller swaps them in)."""
         self.cell_start.zero_()
-        n = x.shape[0]
+        n = x.shape[0] if n is None else n
         wp.launch(count_per_cell, dim=n, device=self.device, inputs=[x, self.grid],
                   outputs=[self.cell_start, self.rank])
         wp.utils.array_scan(self.cell_start, self.cell_start, inclusive=False)  # CUB's scan works in place

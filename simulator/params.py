@@ -7,6 +7,8 @@ import math
 
 import numpy as np
 
+from .emitters import resolve
+
 #: speed of sound over the expected flow speed √(2gH). Mach 0.1 (10×) is the textbook choice, but the flow reaches
 #: ~2√(gH) and the dam break measured 1.6-1.9% density error at 10× before the surge hits a wall; 20× measured
 #: 0.6-0.7% (issue 4's 1%) for twice the steps (benchmarks/README.md, "Validation"). An impact on a wall is a water
@@ -130,9 +132,13 @@ def derive(scene, domain_lower: np.ndarray) -> SimParams:
     g = float(np.linalg.norm(gravity))
     down = gravity / g if g > 0 else np.array([0.0, -1.0, 0.0])
     tops = [max(float(np.dot(-down, corner)) for corner in box_corners(b.lower, b.upper)) for b in scene.fluid]
+    # a nozzle's highest lattice point, and its speed, count as a fluid block's (issue 19)
+    nozzles = [resolve(e, spacing, timing["end"]) for e in scene.emitters]
+    tops += [float(np.max(n.points @ -down)) for n in nozzles]
+    speeds = [float(np.linalg.norm(b.velocity)) for b in scene.fluid] + [n.speed for n in nozzles]
     floor = min(float(np.dot(-down, corner)) for corner in box_corners(domain_lower, domain_lower))
     column = max(tops, default=floor) - floor
-    expected_speed = max(math.sqrt(2.0 * g * column), max((np.linalg.norm(b.velocity) for b in scene.fluid), default=0))
+    expected_speed = max(math.sqrt(2.0 * g * column), max(speeds, default=0.0))
     if physics["stiffness"] is not None:
         stiffness = physics["stiffness"]
         sound_speed = math.sqrt(stiffness)
@@ -155,7 +161,7 @@ def derive(scene, domain_lower: np.ndarray) -> SimParams:
                      initial_density=physics["initial_density"], shifting=physics["shifting"],
                      wall_friction=physics["artificial_viscosity"] if physics["wall_friction"] is None
                      else physics["wall_friction"],
-                     initial_speed=float(max((np.linalg.norm(b.velocity) for b in scene.fluid), default=0.0)))
+                     initial_speed=max(speeds, default=0.0))
 
 
 def box_corners(lower, upper):

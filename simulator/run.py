@@ -22,6 +22,7 @@ from voxelizer.scene import Scene, load_scene
 from . import observe
 from . import resume as resume_run
 from . import params as sim_params
+from .inflow import Flows
 from .obstacles import placed_meshes
 from .particles import hydrostatic_densities, in_domain, lattice_count, seed
 from .solver import Solver
@@ -63,23 +64,22 @@ class Setup:
     removed: dict
     dt: float
     substeps: int
+    flows: Flows | None = None  # the scene's emitters and sinks (inflow.py), None without
 
 
 def prepare(scene_path, *, device=None, neighbors="sorted", collision="swept", cache_directory=None,
-            on_stage: Callable[[str], None] = lambda s: None) -> Setup:
+            on_stage: Callable[[str], None] = lambda s: None, end_time: float | None = None) -> Setup:
     """Scene (a file, or a Scene already loaded: a sweep's case) → voxel file (cached) → particles → solver.
-    Raises the input errors run_scene lists."""
+    end_time: the run's end [s] (default the scene's), which sets what emitters let in. Raises the input errors
+    run_scene lists."""
     scene = scene_path if isinstance(scene_path, Scene) else load_scene(scene_path)
-    if scene.emitters or scene.sinks:  # issue 19: read and checked (flows.py, emitters.py); the solver is next
-        raise SceneError(f"{scene.path}: [[emitter]] and [[sink]] are read and checked, but this version's solver "
-                         "does not run them yet (issue 19); remove them to run the scene")
     on_stage("voxel file")
     outcome = pipeline.voxelize(pipeline.request_for_scene(scene), cache_directory=cache_directory, device=device)
     grid = voxelizer.load(outcome.path)
     check_particle_memory(sum(lattice_count(*in_domain(block, grid), scene.particle_spacing, grid)
                               for block in scene.fluid), device)
     positions, velocities, removed, block_of = seed(scene.fluid, scene.particle_spacing, grid)
-    if len(positions) == 0:
+    if len(positions) == 0 and not scene.emitters:
         raise SceneError(f"{scene.path}: no fluid particle can start: {removed['outside_domain']} lie outside the "
                          f"domain and {removed['inside_solid']} inside solids; move the [[fluid]] blocks")
     params = sim_params.derive(scene, np.asarray(grid.origin))
@@ -96,12 +96,20 @@ def prepare(scene_path, *, device=None, neighbors="sorted", collision="swept", c
     if params.initial_density == "hydrostatic":
         densities = hydrostatic_densities(positions, velocities, block_of, scene.particle_spacing, grid,
                                           params.gravity, params.rest_density, params.stiffness)
+    flows, capacity = None, None
+    if scene.emitters or scene.sinks:
+        end = float(end_time if end_time is not None else params.end_time)
+        flows = Flows(scene, grid, params, end)
+        capacity = flows.capacity(len(positions), end)
+        check_particle_memory(capacity, device)
     solver = Solver(params, positions, velocities, solid_packed, grid.shape, grid.origin, grid.voxel_size,
                     (np.asarray(grid.origin), upper), neighbors=neighbors, collision=collision, device=device,
-                    densities=densities)
+                    densities=densities, capacity=capacity)
+    if flows:
+        flows.floor = solver.floor  # potential energy from the solver's floor, as the budget counts it
     dt = params.frame_dt / substeps
     attach_observers(solver, observe.plan_for_scene(scene, grid, dt, substeps), grid)
-    return Setup(scene, grid, outcome, params, solver, removed, dt, substeps)
+    return Setup(scene, grid, outcome, params, solver, removed, dt, substeps, flows)
 
 
 def check_particle_memory(count: int, device) -> None:
@@ -186,8 +194,12 @@ def _run_scene(scene, out: Path, end_time, device, neighbors, collision, cache_d
         raise OptionError(f"{out} exists (an earlier run): pass --resume to continue it, --overwrite to replace "
                           "it, or -o another file")
     setup = prepare(scene, device=device, neighbors=neighbors, collision=collision,
-                    cache_directory=cache_directory, on_stage=on_stage)
+                    cache_directory=cache_directory, on_stage=on_stage, end_time=end_time)
     scene, params, solver, outcome, removed = setup.scene, setup.params, setup.solver, setup.outcome, setup.removed
+    flows = setup.flows
+    if flows and checkpoint:
+        raise OptionError(f"{out}: --resume does not continue a run with [[emitter]] or [[sink]] yet (issue 19); "
+                          "run it again with --overwrite")
     dt, substeps = setup.dt, setup.substeps
     end = float(end_time if end_time is not None else params.end_time)
     frames = check_workload(params, end / params.frame_dt, substeps, end)
@@ -210,6 +222,8 @@ def _run_scene(scene, out: Path, end_time, device, neighbors, collision, cache_d
         "neighbors": neighbors, "collision": collision, "frames": 0, "steps": 0,
         "observables": [item.path for item in observers.series()] if observers else [],
     }
+    if flows:
+        summary["capacity"] = solver.capacity
     on_stage("simulating")
     warned = set()
     if checkpoint:  # the stored frames stay; the state, the budget's start and the totals come from the last one
@@ -225,24 +239,30 @@ def _run_scene(scene, out: Path, end_time, device, neighbors, collision, cache_d
         worst, start_energy, previous = dict(checkpoint.worst), checkpoint.start, checkpoint.last
     else:
         first_frame = 1
-        writer = TrajectoryWriter(out, solver.n, attributes, series=observers.series() if observers else (),
+        writer = TrajectoryWriter(out, solver.capacity, attributes, series=observers.series() if observers else (),
                                   statics=observers.statics() if observers else None,
-                                  obstacles=placed_meshes(scene))
+                                  obstacles=placed_meshes(scene), flows=flows is not None)
         worst = {"max_density_error": 0.0, "max_compression": 0.0, "max_expansion": 0.0, "inside_solid": 0,
                  "wall_contacts": 0, "rescued": 0, "energy_gain": 0.0, "energy_change": 0.0}
     steps_before = solver.steps_done
     started = time.perf_counter()
     try:
+        def diagnostics():
+            return dict(solver.diagnostics(), dt=dt, **(flows.counts(solver.n) if flows else {}))
+
         if not checkpoint:
-            diag = budget(dict(solver.diagnostics(), dt=dt), None)
+            diag = budget(diagnostics(), None)
             start_energy = previous = diag
-            if _compressed_start(diag):
+            if solver.n and _compressed_start(diag):  # an emitter's scene may start empty
                 warnings.warn(_compressed_start(diag), stacklevel=2)
             writer.append(0.0, 0, *with_pressure(solver.state(), params), diag, solver_order=solver.solver_order())
         for frame in range(first_frame, frames + 1):
             first_step = solver.steps_done
-            solver.advance(substeps, dt)
-            diag = budget(dict(solver.diagnostics(), dt=dt), start_energy)
+            if flows:
+                flows.advance(solver, substeps, dt)
+            else:
+                solver.advance(substeps, dt)
+            diag = budget(diagnostics(), start_energy)
             symptom = _divergence(diag, params)
             if symptom:
                 raise SimulationError(_instability_message(frame, frame * params.frame_dt, symptom, diag, previous,
@@ -282,6 +302,8 @@ def _run_scene(scene, out: Path, end_time, device, neighbors, collision, cache_d
         writer.close()
         elapsed = time.perf_counter() - started
         taken = solver.steps_done - steps_before  # this call's: a resumed run's earlier steps took other time
+        if flows:
+            summary.update(particles=solver.n, emitted=flows.emitted, removed=flows.removed)
         summary.update(steps=solver.steps_done, wall_s=elapsed, steps_per_s=taken / max(elapsed, 1e-9),
                        particle_steps_per_s=taken * solver.n / max(elapsed, 1e-9),
                        frames_written=writer.frames, **worst)
@@ -303,7 +325,12 @@ def budget(diag: dict, start: dict | None) -> dict:
     total = diag["energy_kinetic"] + diag["energy_potential"] + diag["energy_elastic"]
     if start is None:
         return dict(diag, energy_total=total, energy_change=0.0)
-    return dict(diag, energy_total=total, energy_change=(total - start["energy_total"]) / max(start["energy_total"], 1e-30))
+    if "energy_in" not in diag:
+        return dict(diag, energy_total=total, energy_change=(total - start["energy_total"]) / max(start["energy_total"], 1e-30))
+    # emitters and sinks: what crossed the boundary since the start is counted as the start's (inflow.py)
+    carried = (diag["energy_in"] - start["energy_in"]) - (diag["energy_out"] - start["energy_out"])
+    reference = start["energy_total"] + diag["energy_in"] - start["energy_in"]
+    return dict(diag, energy_total=total, energy_change=(total - start["energy_total"] - carried) / max(reference, 1e-30))
 
 
 def free_fall_speed(params) -> float:

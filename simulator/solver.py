@@ -60,6 +60,15 @@ def held_arrays(*owners):
     return list(seen.values())
 
 
+def padded(values: np.ndarray, capacity: int, fill=0.0) -> np.ndarray:
+    """values (N, ...) followed by rows of `fill` up to `capacity` rows (values itself when N = capacity)."""
+    if len(values) == capacity:
+        return values
+    out = np.full((capacity, *values.shape[1:]), fill, dtype=values.dtype)
+    out[:len(values)] = values
+    return out
+
+
 def array_bytes(a: wp.array) -> int:
     return a.size * wp.types.type_size_in_bytes(a.dtype)
 
@@ -150,33 +159,38 @@ class Solver:
     domain: (lower, upper) of the voxel grid [m] (its walls). neighbors: "sorted" or "linked".
     collision: "swept" (the paper's), "point" (current position only: the failure mode), "none".
     densities: the continuity density's start (N,) [kg/m³] (None: ρ0; the summation recomputes it).
+    capacity: the particles the arrays hold (default N): room for those emitters will add (`emit`). The live
+    particles are the first `n` slots; every kernel runs over them only.
     """
 
     def __init__(self, params: SimParams, positions, velocities, solid_packed, grid_shape, grid_origin, voxel_size,
-                 domain, neighbors="sorted", collision="swept", device=None, densities=None):
+                 domain, neighbors="sorted", collision="swept", device=None, densities=None, capacity=None):
         if collision not in COLLISIONS:
             raise ValueError(f"unknown collision {collision!r}; known: {', '.join(COLLISIONS)}")
         self.model = Model.build(params, solid_packed, grid_shape, grid_origin, voxel_size, domain, device)
         self.device = dev = self.model.device
         self.collision = collision
         self.n = len(positions)
-        self.neighbors = make_neighbors(neighbors, self.model.cells, self.n, dev)
+        self.capacity = cap = max(self.n, capacity or 0)
+        self.next_id = self.n  # the original index the next emitted particle gets
+        self.neighbors = make_neighbors(neighbors, self.model.cells, cap, dev)
         # two buffers: `fluid` holds the state, `scratch` takes a step's output (or the sort's copy) and then
         # swaps with it; `listed` is the one the neighbour lists were last built for. The continuity density is
         # carried per buffer (starting at ρ0, or `densities`); the summation's is one array both share.
         self.continuity = params.density == "continuity"
-        rho = [wp.full(self.n, params.rest_density, dtype=float, device=dev) for _ in range(1 + self.continuity)]
+        rho = [wp.full(cap, params.rest_density, dtype=float, device=dev) for _ in range(1 + self.continuity)]
         if densities is not None and self.continuity:  # the start's densities (N,) [kg/m³]; default ρ0
-            rho[0].assign(np.asarray(densities, np.float32))
-        self.fluid = State(wp.array(np.asarray(positions, np.float32), dtype=wp.vec3, device=dev),
-                           wp.array(np.asarray(velocities, np.float32), dtype=wp.vec3, device=dev),
-                           wp.array(np.arange(self.n, dtype=np.int32), device=dev), rho[0])
-        self.scratch = State(wp.empty(self.n, dtype=wp.vec3, device=dev), wp.empty(self.n, dtype=wp.vec3, device=dev),
-                             wp.empty(self.n, dtype=wp.int32, device=dev), rho[-1])
+            rho[0].assign(padded(np.asarray(densities, np.float32), cap, params.rest_density))
+        self.fluid = State(wp.array(padded(np.asarray(positions, np.float32).reshape(-1, 3), cap), dtype=wp.vec3, device=dev),
+                           wp.array(padded(np.asarray(velocities, np.float32).reshape(-1, 3), cap), dtype=wp.vec3, device=dev),
+                           wp.array(padded(np.arange(self.n, dtype=np.int32), cap, -1), device=dev), rho[0])
+        self.scratch = State(wp.empty(cap, dtype=wp.vec3, device=dev), wp.empty(cap, dtype=wp.vec3, device=dev),
+                             wp.empty(cap, dtype=wp.int32, device=dev), rho[-1])
         # δ-SPH's share of the rate, from the acceleration pass (none when δ = 0)
-        self.diffusion = wp.zeros(self.n if self.continuity and params.density_diffusion > 0 else 0, dtype=float,
+        self.diffusion = wp.zeros(cap if self.continuity and params.density_diffusion > 0 else 0, dtype=float,
                                   device=dev)
-        self.gradient = GradientCalibration(params, self.model.constants, self.n, dev)
+        self.gradient = GradientCalibration(params, self.model.constants, cap, dev)
+        self.gradient.n = self.n
         self.contacts = wp.zeros(2, dtype=wp.int32, device=dev)  # [wall contacts, rescued from a solid voxel]
         self.diag_float = wp.zeros(4, dtype=float, device=dev)
         self.diag_int = wp.zeros(2, dtype=wp.int32, device=dev)
@@ -199,7 +213,7 @@ class Solver:
         method reorders) first copies into the scratch buffer by cell: that copy is the state then. Returns it."""
         s, spare = self.fluid, self.scratch
         carried = (s.rho, spare.rho) if self.continuity else (None, None)
-        if self.neighbors.build(s.x, s.v, s.ids, spare.x, spare.v, spare.ids, *carried):
+        if self.neighbors.build(s.x, s.v, s.ids, spare.x, spare.v, spare.ids, *carried, n=self.n):
             self.fluid, self.scratch = spare, s
         s, m = self.fluid, self.model
         if not self.continuity:
@@ -253,17 +267,19 @@ class Solver:
         self._step(dt)
         self._step(dt)
 
-    def advance(self, steps: int, dt: float, use_graph: bool = True):
+    def advance(self, steps: int, dt: float, use_graph: bool = True, frame_start: int | None = None):
         """`steps` steps of `dt` [s]; on CUDA, pairs of steps replay one captured graph. The gradient correction
         is measured after them, once per call (a frame's worth of steps in a run), for the next call: so a stored
-        frame holds the correction its next step uses (`gradient_scale`, what a resumed run restores)."""
+        frame holds the correction its next step uses (`gradient_scale`, what a resumed run restores).
+        frame_start: the step the observers' frame began at, when a frame's steps come in several calls
+        (emitters, inflow.py); default this call's first."""
         if self.observers is not None:
-            self.observers.begin(self.steps_done)
+            self.observers.begin(self.steps_done if frame_start is None else frame_start)
         pairs, odd = divmod(steps, 2)
         if pairs and use_graph and self.device.is_cuda:
             # a graph replays the arrays it was captured on, and an odd step leaves the state in others: with
             # linked lists the state's buffer flips every step, with the sort the two id arrays swap
-            key = (dt, id(self.fluid), id(self.fluid.ids))
+            key = (dt, id(self.fluid), id(self.fluid.ids), self.n)  # a graph's launches hold n
             if key not in self._graphs:
                 self._graphs[key] = (self._capture(dt), self.listed)
             graph, listed = self._graphs[key]
@@ -311,11 +327,12 @@ class Solver:
         With both, the next steps repeat the uninterrupted run's (bit for bit on the CPU); without, the next
         build sorts the state anew and the correction is measured on it."""
         order = np.arange(self.n, dtype=np.int32) if order is None else np.asarray(order, np.int32)
-        self.fluid.x.assign(np.asarray(positions, np.float32)[order])
-        self.fluid.v.assign(np.asarray(velocities, np.float32)[order])
-        self.fluid.ids.assign(order)
+        cap = self.capacity
+        self.fluid.x.assign(padded(np.asarray(positions, np.float32)[order], cap))
+        self.fluid.v.assign(padded(np.asarray(velocities, np.float32)[order], cap))
+        self.fluid.ids.assign(padded(order, cap, -1))
         if self.continuity:
-            self.fluid.rho.assign(np.asarray(densities, np.float32)[order])
+            self.fluid.rho.assign(padded(np.asarray(densities, np.float32)[order], cap, self.model.params.rest_density))
         self.steps_done = steps_done
         if gradient_scale is None:
             self._update_density()
@@ -324,7 +341,8 @@ class Solver:
 
     def solver_order(self) -> np.ndarray:
         """(N,) int32: the original index of the particle in each slot of the current state."""
-        return self.fluid.ids.numpy() if self.neighbors.reorders else np.arange(self.n, dtype=np.int32)
+        return self.fluid.ids.numpy()[:self.n] if self.neighbors.reorders or self.capacity > self.n \
+            else np.arange(self.n, dtype=np.int32)
 
     @property
     def replays_graphs(self) -> bool:
@@ -374,9 +392,56 @@ class Solver:
         return out
 
     def state(self):
-        """(positions, velocities, densities) in the original particle order, numpy float32."""
-        order = np.argsort(self.solver_order())
-        x = self.fluid.x.numpy()[order]
-        v = self.fluid.v.numpy()[order]
-        rho = self.rho.numpy()
-        return x, v, rho[order]
+        """(positions, velocities, densities) in the original particle order, numpy float32: one row per slot of
+        the capacity, NaN for particles not emitted yet or removed (none when nothing is emitted or removed)."""
+        n, ids = self.n, self.solver_order()
+        x, v, rho = self.fluid.x.numpy()[:n], self.fluid.v.numpy()[:n], self.rho.numpy()[:n]
+        if n == self.capacity:
+            order = np.argsort(ids)
+            return x[order], v[order], rho[order]
+        out = [np.full((self.capacity, 3), np.nan, np.float32), np.full((self.capacity, 3), np.nan, np.float32),
+               np.full(self.capacity, np.nan, np.float32)]
+        for target, values in zip(out, (x, v, rho)):
+            target[ids] = values
+        return tuple(out)
+
+    def emit(self, positions, velocities) -> int:
+        """Add particles (K, 3) [m], [m/s] at ρ0 in the slots after the live ones (issue 19's emitters); as many
+        as the capacity still holds. Returns how many were added."""
+        k = min(len(positions), self.capacity - self.n)
+        if k <= 0:
+            return 0
+        n, s = self.n, self.fluid
+        s.x[n:n + k].assign(np.asarray(positions[:k], np.float32))
+        s.v[n:n + k].assign(np.asarray(velocities[:k], np.float32))
+        s.ids[n:n + k].assign(np.arange(self.next_id, self.next_id + k, dtype=np.int32))
+        if self.continuity:
+            s.rho[n:n + k].fill_(self.model.params.rest_density)
+        self.next_id += k
+        self._resize(n + k)
+        return k
+
+    def remove(self, doomed) -> tuple[np.ndarray, np.ndarray]:
+        """Remove the live particles for which doomed(x (n, 3), v (n, 3)) is True (issue 19's sinks); the others
+        move up into the first slots, in their order. Returns the removed ones' (positions, velocities)."""
+        s, n = self.fluid, self.n
+        x, v = s.x.numpy()[:n].copy(), s.v.numpy()[:n].copy()  # copies: on the CPU .numpy() is a view
+        gone = np.asarray(doomed(x, v), bool)
+        if not gone.any():
+            return x[:0], v[:0]
+        keep = ~gone
+        left = int(keep.sum())
+        for array in (s.x, s.v, s.ids) + ((s.rho,) if self.continuity else ()):
+            values = array.numpy()[:n][keep]  # fancy indexing: a copy
+            if left:
+                array[:left].assign(values)
+        self._resize(left)
+        return x[gone], v[gone]
+
+    def _resize(self, n: int) -> None:
+        """The live count is now n: the kernels' launches (and the graphs holding them) follow it."""
+        self.n = n
+        self.gradient.n = n
+        self._graphs.clear()
+        if n:
+            self._neighbors_and_density()

@@ -43,6 +43,10 @@ OBSERVABLES = ("dt", "max_density_error", "max_compression", "max_expansion", "m
                "wall_contacts", "inside_solid", "rescued",
                "energy_kinetic", "energy_potential", "energy_elastic", "energy_total", "energy_change",
                "gradient_scale")
+#: a run with emitters or sinks also has these (inflow.Flows.counts): live particles, emitted and removed so far,
+#: and the energy they carried in and out [J]; its particle datasets hold one row per slot of the capacity, NaN
+#: for a particle not emitted yet or removed
+FLOW_OBSERVABLES = ("particles", "emitted", "removed", "energy_in", "energy_out")
 
 
 class TrajectoryWriter:
@@ -51,7 +55,7 @@ class TrajectoryWriter:
     obstacles: {object name: (vertices (V, 3) [m], triangles (T, 3))}, the scene's placed meshes (obstacles.py),
     stored once under /obstacles so that the XDMF sidecar shows them beside the fluid."""
 
-    def __init__(self, path: Path, n: int, attributes: dict, series=(), statics=None, obstacles=None):
+    def __init__(self, path: Path, n: int, attributes: dict, series=(), statics=None, obstacles=None, flows=False):
         self.path = Path(path)
         self.n = n
         self.path.parent.mkdir(parents=True, exist_ok=True)
@@ -67,7 +71,7 @@ class TrajectoryWriter:
             self._series(fluid.create_group(name), (n, *tail), np.float32)
         self._series(fluid.create_group("solver_order"), (n,), np.int32)
         observables = f.create_group("observables")
-        for name in OBSERVABLES:
+        for name in OBSERVABLES + (FLOW_OBSERVABLES if flows else ()):
             self._series(observables.create_group(name), (), np.float64)
         for item in series:
             self._samples(observables.create_group(item.path), item)
@@ -120,11 +124,14 @@ class TrajectoryWriter:
         during the frame (observe.Observers.collect), their times steps · dt; solver_order: (N,) (None: the
         original order)."""
         order = np.arange(self.n, dtype=np.int32) if solver_order is None else solver_order
+        if len(order) < self.n:  # emitters: the slots beyond the live particles hold none (-1)
+            order = np.concatenate([order, np.full(self.n - len(order), -1, np.int32)])
         self._check_room()
         data = {"particles/fluid/position": position, "particles/fluid/velocity": velocity,
                 "particles/fluid/density": density, "particles/fluid/pressure": pressure,
                 "particles/fluid/solver_order": order}
         data.update({f"observables/{name}": diagnostics[name] for name in OBSERVABLES})
+        data.update({f"observables/{name}": diagnostics[name] for name in FLOW_OBSERVABLES if name in diagnostics})
         with h5py.File(self.path, "a", locking=False) as f:
             for group, frame_value in data.items():
                 for key, item in (("value", frame_value), ("time", time), ("step", step)):

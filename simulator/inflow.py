@@ -1,0 +1,103 @@
+"""Emitters and sinks during a run (issue 19): each nozzle's layers enter at the step they are due, sinks take
+the particles inside them once a frame, and the energy both carry across the scene's boundary is counted, so
+the energy budget still compares like with like.
+
+The solver's live particles are the first `n` slots of arrays allocated once at the run's capacity (every
+layer every nozzle lets in by the end, emitters.capacity). A layer is written into the slots after the live
+ones between steps (host to device, a few hundred particles); a frame's steps run in chunks between layers,
+so CUDA graphs are not replayed while a nozzle is open (the graph holds the launches' particle count). Sinks
+compact the live slots once a frame, after its steps: a particle that enters a sink stays for at most a frame.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from voxelizer.errors import SceneError
+
+from .emitters import Nozzle, capacity, resolve
+
+
+class Flows:
+    """nozzles: emitters.Nozzle (points inside solids or outside the domain dropped); sinks: (lower, upper) [m]
+    boxes; emitted, removed: particles so far; energy_in, energy_out: kinetic + potential energy [J] the emitted
+    particles brought and the removed ones took (potential counted from `floor` along gravity, as the budget's)."""
+
+    def __init__(self, scene, grid, params, end: float, floor: float = 0.0):
+        self.nozzles = [self._inside(resolve(e, scene.particle_spacing, end, f"{scene.path}: "), grid, scene.path)
+                        for e in scene.emitters]
+        lower = np.asarray(grid.origin, float)
+        upper = lower + np.asarray(grid.shape) * grid.voxel_size
+        self.sinks = [sink.box_in(lower, upper, params.h) for sink in scene.sinks]
+        self.layers = [0] * len(self.nozzles)
+        self.mass, self.gravity, self.floor = params.mass, np.asarray(params.gravity, float), floor
+        self.emitted = self.removed = 0
+        self.energy_in = self.energy_out = 0.0
+
+    @staticmethod
+    def _inside(nozzle: Nozzle, grid, where) -> Nozzle:
+        """The nozzle without the points that lie outside the domain or in a solid voxel (never emitted)."""
+        index = np.floor((nozzle.points - np.asarray(grid.origin)) / grid.voxel_size).astype(np.int64)
+        inside = np.all((index >= 0) & (index < np.asarray(grid.shape)), axis=1)
+        free = inside.copy()
+        free[inside] = ~grid.solid()[tuple(index[inside].T)]
+        if not free.any():
+            raise SceneError(f"{where}: emitter '{nozzle.name}': every point of its nozzle lies outside the domain or "
+                             "in a solid; move its centre into free space")
+        return Nozzle(nozzle.name, nozzle.points[free], nozzle.velocity, nozzle.interval, nozzle.start, nozzle.stop,
+                      nozzle.spacing)
+
+    def capacity(self, seeded: int, end: float) -> int:
+        return capacity(self.nozzles, seeded, end)
+
+    def energy(self, x: np.ndarray, v: np.ndarray) -> float:
+        """Kinetic + potential energy [J] of particles at rest density (no elastic energy) at x with velocity v."""
+        height = -(x @ self.gravity) / max(float(np.linalg.norm(self.gravity)), 1e-30) - self.floor
+        return float(self.mass * (0.5 * np.sum(v.astype(np.float64) ** 2) +
+                                  np.linalg.norm(self.gravity) * np.sum(height)))
+
+    def emit_due(self, solver, t: float) -> None:
+        """Every layer due by time t enters (placed where it would be had it entered on time)."""
+        for k, nozzle in enumerate(self.nozzles):
+            while self.layers[k] < nozzle.layers_due(t):
+                x = nozzle.layer(self.layers[k], t)
+                v = np.broadcast_to(nozzle.velocity, x.shape)
+                added = solver.emit(x, v)
+                self.emitted += added
+                self.energy_in += self.energy(x[:added], v[:added])
+                self.layers[k] += 1
+
+    def next_due(self, t: float) -> float:
+        """The time the next layer of any nozzle is due after t (inf when none is)."""
+        due = [n.start + self.layers[k] * n.interval for k, n in enumerate(self.nozzles)
+               if self.layers[k] < n.layers_due(math.inf)]
+        return min(due, default=math.inf)
+
+    def advance(self, solver, steps: int, dt: float) -> None:
+        """A frame's `steps` steps of dt, in chunks between the layers due in it; then the sinks drain."""
+        frame_start, done = solver.steps_done, 0
+        while done < steps:
+            t = solver.steps_done * dt
+            self.emit_due(solver, t)
+            wait = self.next_due(t) - t
+            chunk = steps - done if math.isinf(wait) else min(max(int(math.ceil(wait / dt - 1e-9)), 1), steps - done)
+            solver.advance(chunk, dt, use_graph=math.isinf(wait), frame_start=frame_start)
+            done += chunk
+        if self.sinks:
+            x, v = solver.remove(self.in_a_sink)
+            self.removed += len(x)
+            self.energy_out += self.energy(x, v)
+
+    def in_a_sink(self, x: np.ndarray, v: np.ndarray) -> np.ndarray:
+        inside = np.zeros(len(x), bool)
+        for lower, upper in self.sinks:
+            inside |= np.all((x >= lower) & (x <= upper), axis=1)
+        return inside
+
+    def counts(self, live: int) -> dict:
+        """The per-frame observables of the boundary (writer.FLOW_OBSERVABLES): live particles, emitted and
+        removed so far, the energy [J] they brought in and took out."""
+        return {"particles": live, "emitted": self.emitted, "removed": self.removed, "energy_in": self.energy_in,
+                "energy_out": self.energy_out}

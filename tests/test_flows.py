@@ -1,0 +1,120 @@
+"""Issue 19's emitters and sinks in a run, on CPU (a few hundred particles, seconds): the mass balance every
+frame, the volume rate and the jet asked for, nothing emitted into a solid, a sink that holds the count steady,
+an energy budget that counts what crosses the boundary, and clear refusals."""
+
+import warnings
+
+import h5py
+import numpy as np
+import pytest
+import trimesh
+from click.testing import CliRunner
+
+from cli.simulate import main
+from simulator.run import run_scene
+
+SPACING = 0.01
+TAP = f"""
+[scene]
+name = "tap"
+particle_spacing = {SPACING}
+domain = {{ min = [0.0, 0.0, 0.0], max = [0.2, 0.3, 0.2] }}
+[[emitter]]
+name = "tap"
+centre = [0.1, 0.25, 0.1]
+normal = [0.0, -1.0, 0.0]
+radius = 0.02
+{{flow}}
+stop = 0.3
+[[sink]]
+min = [0.0, 0.0, 0.0]
+max = [0.2, 0.02, 0.2]
+[time]
+end = 0.4
+output_rate = 100.0
+"""
+
+
+def run(tmp_path, text, name="tap", **keys):
+    (tmp_path / f"{name}.toml").write_text(text)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        summary = run_scene(tmp_path / f"{name}.toml", output=tmp_path / f"{name}.h5", device="cpu",
+                            cache_directory=tmp_path / "cache", **keys)
+    with h5py.File(tmp_path / f"{name}.h5", "r") as f:
+        series = {k: f[f"observables/{k}/value"][:] for k in ("particles", "emitted", "removed", "energy_change",
+                                                               "inside_solid")}
+        series["time"] = f["observables/particles/time"][:]
+        series["position"] = f["particles/fluid/position/value"][:]
+        series["velocity"] = f["particles/fluid/velocity/value"][:]
+    return summary, series
+
+
+@pytest.fixture(scope="module")
+def tap(tmp_path_factory):
+    return run(tmp_path_factory.mktemp("tap"), TAP.replace("{flow}", "rate = 1.0e-3"))
+
+
+def test_emitted_minus_removed_is_live_every_frame(tap):
+    summary, s = tap
+    live = np.all(np.isfinite(s["position"]), axis=2).sum(axis=1)
+    assert np.array_equal(s["particles"], live), "the live count is the stored particles"
+    assert np.array_equal(s["emitted"] - s["removed"], s["particles"]), (s["emitted"], s["removed"], s["particles"])
+    assert s["removed"][-1] > 0 and summary["emitted"] == s["emitted"][-1] == summary["capacity"]
+
+
+def test_the_volume_rate_is_the_one_asked(tap):
+    """The slope of the emitted volume (a particle stands for s³) over the frames while the nozzle is open: the
+    layers enter one by one, so the slope, not a ratio at one time, is the rate."""
+    _, s = tap
+    open_ = (s["time"] > 0.0) & (s["time"] < 0.3)
+    slope = np.polyfit(s["time"][open_], s["emitted"][open_] * SPACING**3, 1)[0]
+    assert abs(slope / 1.0e-3 - 1) < 0.02, f"{slope:.4g} m³/s emitted against 1e-3 asked"
+
+
+def test_the_jet_leaves_the_nozzle_at_the_asked_speed_and_width(tmp_path):
+    _, s = run(tmp_path, TAP.replace("{flow}", "speed = 1.5"))
+    x, v = s["position"][2], s["velocity"][2]  # frame 2, 0.1 s: the jet's head is well below the nozzle
+    near = np.all(np.isfinite(x), axis=1) & (x[:, 1] > 0.25 - 2 * SPACING) & (x[:, 1] <= 0.25 + 1e-6)
+    assert near.sum() >= 13, near.sum()
+    speed = -v[near, 1]
+    assert np.all(np.abs(speed / 1.5 - 1) < 0.05), f"leaving at {speed.min():.3f}-{speed.max():.3f} m/s, asked 1.5"
+    radial = np.linalg.norm(x[near][:, [0, 2]] - [0.1, 0.1], axis=1)
+    assert radial.max() <= 0.02 + 1e-6, f"the jet is {radial.max():.4f} m wide at the nozzle, its radius is 0.02"
+
+
+def test_a_sink_keeps_the_count_steady_and_the_budget_counts_what_crosses(tmp_path):
+    text = TAP.replace("{flow}", "speed = 1.0").replace("stop = 0.3", "").replace("end = 0.4", "end = 0.8")
+    summary, s = run(tmp_path, text)
+    late = s["time"] >= 0.4  # the column reaches the sink within 0.15 s; from then as many leave as enter
+    assert np.ptp(s["particles"][late]) <= 2 * 13, s["particles"]  # within two layers of 13 points
+    assert summary["energy_gain"] <= 0.01, f"energy gained {summary['energy_gain']:.2%} of what came in"
+
+
+def test_no_particle_is_emitted_into_a_solid(tmp_path):
+    trimesh.creation.box((0.04, 0.04, 0.04)).export(tmp_path / "box.obj")
+    text = TAP.replace("{flow}", "speed = 1.0") + """
+[[object]]
+mesh = "box.obj"
+translate = [0.08, 0.25, 0.1]
+"""
+    summary, s = run(tmp_path, text, name="covered")
+    first = s["position"][1][np.all(np.isfinite(s["position"][1]), axis=1)]
+    assert summary["emitted"] > 0 and np.all(first[:, 0] > 0.1 - 1e-6 - SPACING), "a point under the box emitted"
+    assert s["inside_solid"].max() == 0
+
+
+def test_a_nozzle_wholly_in_a_solid_and_a_resume_are_refused_clearly(tmp_path):
+    trimesh.creation.box((0.1, 0.1, 0.1)).export(tmp_path / "box.obj")
+    (tmp_path / "buried.toml").write_text(TAP.replace("{flow}", "speed = 1.0") +
+                                          '[[object]]\nmesh = "box.obj"\ntranslate = [0.1, 0.25, 0.1]\n')
+    result = CliRunner().invoke(main, ["scene", str(tmp_path / "buried.toml"), "-o", str(tmp_path / "b.h5"),
+                                       "--device", "cpu", "--cache-dir", str(tmp_path / "cache")])
+    assert result.exit_code != 0 and "every point of its nozzle lies outside the domain or in a solid" in result.output
+    (tmp_path / "tap.toml").write_text(TAP.replace("{flow}", "speed = 1.0").replace("end = 0.4", "end = 0.1"))
+    args = ["scene", str(tmp_path / "tap.toml"), "-o", str(tmp_path / "t.h5"), "--device", "cpu", "--cache-dir",
+            str(tmp_path / "cache"), "--quiet"]
+    assert CliRunner().invoke(main, args).exit_code == 0
+    result = CliRunner().invoke(main, args + ["--resume", "--end-time", "0.2"])
+    assert result.exit_code != 0 and "--resume does not continue a run with [[emitter]]" in result.output, result.output
+    assert "Traceback" not in result.output

@@ -368,4 +368,7 @@ def case_hash(scene: Scene, run: dict, digests: dict | None = None) -> str:
     observed = _observed(scene)
     if observed:  # only then: the cases of scenes without probes keep the hashes they had before probes existed
         content["observed"] = observed
+    if scene.emitters or scene.sinks:  # only then, likewise (issue 19)
+        content["flows"] = [[dataclasses.astuple(e) for e in scene.emitters],
+                            [dataclasses.astuple(k) for k in scene.sinks]]
     return hashlib.sha256(json.dumps(_canonical(content), sort_keys=True).encode()).hexdigest()

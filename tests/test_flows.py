@@ -12,6 +12,7 @@ from click.testing import CliRunner
 
 from cli.simulate import main
 from simulator.run import run_scene
+from voxelizer.scene import load_scene
 
 SPACING = 0.01
 TAP = f"""
@@ -118,3 +119,20 @@ def test_a_nozzle_wholly_in_a_solid_and_a_resume_are_refused_clearly(tmp_path):
     result = CliRunner().invoke(main, args + ["--resume", "--end-time", "0.2"])
     assert result.exit_code != 0 and "--resume does not continue a run with [[emitter]]" in result.output, result.output
     assert "Traceback" not in result.output
+
+
+def test_the_shipped_glass_tap_pours_into_the_glass(tmp_path):
+    """scenes/glass_tap.toml, coarse (0.01) for 0.3 s: the jet lands in the bowl, none of it in the glass's solid."""
+    from conftest import ROOT_DIR
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        scene = load_scene(ROOT_DIR / "scenes/glass_tap.toml", {"scene.particle_spacing": 0.01})
+        summary = run_scene(scene, output=tmp_path / "g.h5", end_time=0.3, device="cpu",
+                            cache_directory=tmp_path / "cache")
+    with h5py.File(tmp_path / "g.h5", "r") as f:
+        x = f["particles/fluid/position/value"][-1]
+    x = x[np.all(np.isfinite(x), axis=1)]
+    assert summary["emitted"] == len(x) > 500 and summary["inside_solid"] == 0
+    in_bowl = (np.hypot(x[:, 0], x[:, 2]) < 0.1) & (x[:, 1] > 0.15) & (x[:, 1] < 0.36)
+    assert in_bowl.mean() > 0.95, f"{1 - in_bowl.mean():.1%} of the water is outside the bowl after 0.3 s"

@@ -16,7 +16,7 @@ import h5py
 import numpy as np
 
 from voxelizer import fileformat, picture
-from voxelizer.errors import InputFileError
+from voxelizer.errors import InputFileError, OptionError
 from voxelizer.scene import load_observations, object_names
 
 from . import observe, runfile, statistics
@@ -64,6 +64,9 @@ def evaluate_on_frames(path, probes_path, *, device=None, cache_directory=None) 
         raw_scene = tomllib.loads(run.attributes.get("scene_text", ""))
     except (KeyError, TypeError, tomllib.TOMLDecodeError) as exc:
         raise InputFileError(f"{run.path}: the run's parameters cannot be read back ({exc})") from None
+    if raw_scene.get("emitter") or raw_scene.get("sink"):  # its frames hold a varying number of particles
+        raise OptionError(f"--scene {probes_path}: not yet for a run with [[emitter]] or [[sink]] (issue 19); put "
+                          "the sections in its scene to sample them during the run")
     plan = observe.plan(sections["probes"], sections["gauges"], sections["forces"], object_names(raw_scene),
                         params.spacing, grid, params.dt, 1, str(probes_path), every=1)
     with h5py.File(run.path, "r", locking=False) as f:

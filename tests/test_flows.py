@@ -136,3 +136,13 @@ def test_the_shipped_glass_tap_pours_into_the_glass(tmp_path):
     assert summary["emitted"] == len(x) > 500 and summary["inside_solid"] == 0
     in_bowl = (np.hypot(x[:, 0], x[:, 2]) < 0.1) & (x[:, 1] > 0.15) & (x[:, 1] < 0.36)
     assert in_bowl.mean() > 0.95, f"{1 - in_bowl.mean():.1%} of the water is outside the bowl after 0.3 s"
+
+
+def test_the_shipped_dragon_pour_pours_the_papers_65536_particles():
+    from conftest import ROOT_DIR
+    from simulator.emitters import capacity, resolve
+
+    scene = load_scene(ROOT_DIR / "scenes/dragon_pour.toml")
+    nozzles = [resolve(e, scene.particle_spacing, scene.time["end"]) for e in scene.emitters]
+    assert [len(n.points) for n in nozzles] == [32 * 32] and nozzles[0].layers_due(scene.time["end"]) == 64
+    assert capacity(nozzles, 0, scene.time["end"]) == 65_536

@@ -18,6 +18,10 @@ timeout 200 python -m pytest -q -p no:cacheprovider tests/test_simulate.py tests
 timeout 240 python benchmarks/step_breakdown.py --device cuda --out "$R/step-breakdown-cuda.json" 2>&1 \
   | grep -v -i warn | tail -30
 pack
+# issue 19's cost target: an emitting run at ~1M live particles against the same run without (within 10%)
+timeout 150 python benchmarks/emitter_cost.py --device cuda --out "$R/emitter-cost-cuda.json" 2>&1 \
+  | grep -v -i warn | tail -5
+pack
 # issue 15: the walls' friction against the slow surge front: the dam break (front RMS; tank at rest at 0.02 for
 # 1 s) and Lobovský's impact at 0.005, α_wall = 0 … 0.1 (0.05 = the default)
 for wf in 0 0.0125 0.025 0.05 0.1; do

@@ -81,14 +81,35 @@ class Flows:
         while done < steps:
             t = solver.steps_done * dt
             self.emit_due(solver, t)
-            wait = self.next_due(t) - t
-            chunk = steps - done if math.isinf(wait) else min(max(int(math.ceil(wait / dt - 1e-9)), 1), steps - done)
-            solver.advance(chunk, dt, use_graph=math.isinf(wait), frame_start=frame_start)
+            chunk = self._chunk(t, steps - done, dt)
+            solver.advance(chunk, dt, use_graph=math.isinf(self.next_due(t)), frame_start=frame_start)
             done += chunk
         if self.sinks:
             x, v = solver.remove(self.in_a_sink)
             self.removed += len(x)
             self.energy_out += self.energy(x, v)
+
+    def _chunk(self, t: float, remaining: int, dt: float) -> int:
+        """Steps from time t until the next layer is due (at least 1, at most `remaining`)."""
+        wait = self.next_due(t) - t
+        return remaining if math.isinf(wait) else min(max(int(math.ceil(wait / dt - 1e-9)), 1), remaining)
+
+    def restore(self, solver, frames: int, substeps: int, dt: float, last: dict) -> None:
+        """Where the boundary stood after `frames` frames of a run being resumed: the totals from its last frame's
+        observables (`last`), each nozzle's layers from the same schedule `advance` keeps (a function of time)."""
+        seeded = solver.next_id
+        steps = 0
+        for _ in range(frames):
+            done = 0
+            while done < substeps:
+                t = steps * dt
+                self.layers = [max(k, n.layers_due(t)) for k, n in zip(self.layers, self.nozzles)]
+                chunk = self._chunk(t, substeps - done, dt)
+                steps += chunk
+                done += chunk
+        self.emitted, self.removed = int(last["emitted"]), int(last["removed"])
+        self.energy_in, self.energy_out = float(last["energy_in"]), float(last["energy_out"])
+        solver.next_id = seeded + self.emitted
 
     def in_a_sink(self, x: np.ndarray, v: np.ndarray) -> np.ndarray:
         inside = np.zeros(len(x), bool)

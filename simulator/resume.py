@@ -22,12 +22,14 @@ import numpy as np
 from voxelizer.errors import InputFileError, OptionError
 
 from .runfile import open_run, whole_frames
-from .writer import OBSERVABLES
+from .writer import FLOW_OBSERVABLES, OBSERVABLES
 
 FLUID = "particles/fluid"
 #: the groups holding one row per frame; every other group with a step dataset holds samples (observe.py)
 FRAME_GROUPS = tuple(f"{FLUID}/{name}" for name in ("position", "velocity", "density", "pressure", "solver_order")) \
     + tuple(f"observables/{name}" for name in OBSERVABLES)
+#: those of a run with emitters or sinks (writer.FLOW_OBSERVABLES), per frame as well
+FLOW_GROUPS = tuple(f"observables/{name}" for name in FLOW_OBSERVABLES)
 
 
 @dataclasses.dataclass
@@ -70,12 +72,14 @@ def check_run(path: Path, scene) -> Checkpoint:
             if missing:
                 raise OptionError(f"--resume: {path} cannot be continued: it lacks /{missing[0]} (written by a "
                                   "voxsph before runs stored their solver state); pass --overwrite to start again")
+            flows = all(g in f for g in FLOW_GROUPS)
             frames = complete_frames(f)
             if frames == 0:
                 raise OptionError(f"--resume: {path} holds no complete frame; pass --overwrite to start again")
             k = frames - 1
             fluid = f[FLUID]
-            diag = {name: f[f"observables/{name}/value"][:frames] for name in OBSERVABLES}
+            names = OBSERVABLES + (FLOW_OBSERVABLES if flows else ())
+            diag = {name: f[f"observables/{name}/value"][:frames] for name in names}
             checkpoint = Checkpoint(
                 path=path, frames=frames, time=float(fluid["position/time"][k]), step=int(fluid["position/step"][k]),
                 position=fluid["position/value"][k], velocity=fluid["velocity/value"][k],
@@ -87,9 +91,12 @@ def check_run(path: Path, scene) -> Checkpoint:
     except (OSError, KeyError, IndexError) as exc:
         raise InputFileError(f"{path}: the run's frames cannot be read ({exc}); pass --overwrite to start again") \
             from None
-    if sorted(checkpoint.order.tolist()) != list(range(run.particles)):
-        raise InputFileError(f"{path}: frame {k}'s solver_order is not a permutation of the {run.particles:,} "
-                             "particles (a damaged file); pass --overwrite to start again")
+    live = checkpoint.order[checkpoint.order >= 0]  # emitters: the slots beyond the live particles hold -1
+    if not (len(np.unique(live)) == len(live) and np.all(live < run.particles)
+            and np.array_equal(np.sort(live), np.flatnonzero(np.isfinite(checkpoint.position[:, 0])))):
+        raise InputFileError(f"{path}: frame {k}'s solver_order is not a permutation of its "
+                             f"{len(live):,} particles (a damaged file); pass --overwrite to start again")
+    checkpoint.order = live
     return checkpoint
 
 
@@ -106,8 +113,9 @@ def check_setup(checkpoint: Checkpoint, vox_key: str, particles: int, dt: float,
         raise OptionError(f"{where} ran against another voxel boundary (key {attrs['vox_key']}, now {vox_key}: a "
                           "mesh of the scene changed); pass --overwrite to start again")
     if int(checkpoint.position.shape[0]) != particles:
-        raise OptionError(f"{where} holds {checkpoint.position.shape[0]:,} particles, the scene seeds "
-                          f"{particles:,} now; pass --overwrite to start again")
+        raise OptionError(f"{where} holds {checkpoint.position.shape[0]:,} particles, the scene needs room for "
+                          f"{particles:,} now (its [[fluid]] blocks, and what its emitters let in by the end time); "
+                          "pass --overwrite to start again")
     if attrs.get("dt") is not None and float(attrs["dt"]) != dt:
         raise OptionError(f"{where} stepped dt = {float(attrs['dt']):.6g} s, the scene gives {dt:.6g} s now; "
                           "pass --overwrite to start again")
@@ -115,7 +123,8 @@ def check_setup(checkpoint: Checkpoint, vox_key: str, particles: int, dt: float,
 
 def complete_frames(f: h5py.File) -> int:
     """Frames written whole: the writer's mark, and no more than every per-frame dataset holds."""
-    return whole_frames(f, [f[f"{group}/{key}"].shape[0] for group in FRAME_GROUPS for key in ("value", "time", "step")])
+    groups = FRAME_GROUPS + tuple(g for g in FLOW_GROUPS if g in f)
+    return whole_frames(f, [f[f"{group}/{key}"].shape[0] for group in groups for key in ("value", "time", "step")])
 
 
 def running_totals(diag: dict) -> dict:
@@ -142,7 +151,8 @@ def cut(checkpoint: Checkpoint) -> None:
                      and isinstance(item["step"], h5py.Dataset) else None)
         for group in groups:
             steps = f[f"{group}/step"]
-            keep = checkpoint.frames if group in FRAME_GROUPS else int(np.searchsorted(steps[:], checkpoint.step))
+            per_frame = group in FRAME_GROUPS or group in FLOW_GROUPS
+            keep = checkpoint.frames if per_frame else int(np.searchsorted(steps[:], checkpoint.step))
             for key in ("value", "time", "step"):
                 if key in f[group] and f[group][key].shape[0] > keep:
                     f[group][key].resize(keep, axis=0)

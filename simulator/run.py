@@ -98,7 +98,8 @@ def prepare(scene_path, *, device=None, neighbors="sorted", collision="swept", c
                                           params.gravity, params.rest_density, params.stiffness)
     flows, capacity = None, None
     if scene.emitters or scene.sinks:
-        end = float(end_time if end_time is not None else params.end_time)
+        # room for the scene's whole run even when this call stops earlier: a resumed run continues in the same file
+        end = max(float(params.end_time), float(end_time or 0.0))
         flows = Flows(scene, grid, params, end)
         capacity = flows.capacity(len(positions), end)
         check_particle_memory(capacity, device)
@@ -197,9 +198,6 @@ def _run_scene(scene, out: Path, end_time, device, neighbors, collision, cache_d
                     cache_directory=cache_directory, on_stage=on_stage, end_time=end_time)
     scene, params, solver, outcome, removed = setup.scene, setup.params, setup.solver, setup.outcome, setup.removed
     flows = setup.flows
-    if flows and checkpoint:
-        raise OptionError(f"{out}: --resume does not continue a run with [[emitter]] or [[sink]] yet (issue 19); "
-                          "run it again with --overwrite")
     dt, substeps = setup.dt, setup.substeps
     end = float(end_time if end_time is not None else params.end_time)
     frames = check_workload(params, end / params.frame_dt, substeps, end)
@@ -213,7 +211,7 @@ def _run_scene(scene, out: Path, end_time, device, neighbors, collision, cache_d
     }
     observers = solver.observers
     if checkpoint:
-        resume_run.check_setup(checkpoint, outcome.key, solver.n, dt,
+        resume_run.check_setup(checkpoint, outcome.key, solver.capacity, dt,
                                {"neighbors": neighbors, "collision": collision})
     summary = {
         "output": str(out), "xdmf": str(xdmf_path(out)), "particles": solver.n, "removed_particles": removed,
@@ -235,7 +233,9 @@ def _run_scene(scene, out: Path, end_time, device, neighbors, collision, cache_d
             resume_run.cut(checkpoint)
         solver.load_state(checkpoint.position, checkpoint.velocity, checkpoint.density, checkpoint.step,
                           checkpoint.order, checkpoint.gradient_scale)
-        writer = TrajectoryWriter.reopen(out, solver.n, checkpoint.frames)
+        if flows:
+            flows.restore(solver, checkpoint.last_frame, substeps, dt, checkpoint.last)
+        writer = TrajectoryWriter.reopen(out, solver.capacity, checkpoint.frames)
         worst, start_energy, previous = dict(checkpoint.worst), checkpoint.start, checkpoint.last
     else:
         first_frame = 1

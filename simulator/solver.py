@@ -321,13 +321,16 @@ class Solver:
         """Replace the state by a stored frame's, in the original particle order: (N, 3) [m], (N, 3) [m/s], (N,)
         [kg/m³] (kept with the continuity density, recomputed by the summation).
 
-        order: the frame's `solver_order` (the particle in each of the solver's slots): the state is put back in
+        order: the frame's `solver_order` (the particle in each of the solver's slots; with emitters, of the live
+        slots only, and positions etc. hold a row per slot of the capacity): the state is put back in
         those slots, so that the next neighbour build sorts it as the uninterrupted run did (a particle's place
         within its cell sets the order of its sums). gradient_scale: the frame's correction for its next step.
         With both, the next steps repeat the uninterrupted run's (bit for bit on the CPU); without, the next
         build sorts the state anew and the correction is measured on it."""
         order = np.arange(self.n, dtype=np.int32) if order is None else np.asarray(order, np.int32)
         cap = self.capacity
+        self.n = self.gradient.n = len(order)  # emitters: the frame's live particles, fewer than the capacity
+        self._graphs.clear()
         self.fluid.x.assign(padded(np.asarray(positions, np.float32)[order], cap))
         self.fluid.v.assign(padded(np.asarray(velocities, np.float32)[order], cap))
         self.fluid.ids.assign(padded(order, cap, -1))

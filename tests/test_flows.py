@@ -105,20 +105,33 @@ translate = [0.08, 0.25, 0.1]
     assert s["inside_solid"].max() == 0
 
 
-def test_a_nozzle_wholly_in_a_solid_and_a_resume_are_refused_clearly(tmp_path):
+def test_a_nozzle_wholly_in_a_solid_is_refused_clearly(tmp_path):
     trimesh.creation.box((0.1, 0.1, 0.1)).export(tmp_path / "box.obj")
     (tmp_path / "buried.toml").write_text(TAP.replace("{flow}", "speed = 1.0") +
                                           '[[object]]\nmesh = "box.obj"\ntranslate = [0.1, 0.25, 0.1]\n')
     result = CliRunner().invoke(main, ["scene", str(tmp_path / "buried.toml"), "-o", str(tmp_path / "b.h5"),
                                        "--device", "cpu", "--cache-dir", str(tmp_path / "cache")])
     assert result.exit_code != 0 and "every point of its nozzle lies outside the domain or in a solid" in result.output
-    (tmp_path / "tap.toml").write_text(TAP.replace("{flow}", "speed = 1.0").replace("end = 0.4", "end = 0.1"))
-    args = ["scene", str(tmp_path / "tap.toml"), "-o", str(tmp_path / "t.h5"), "--device", "cpu", "--cache-dir",
-            str(tmp_path / "cache"), "--quiet"]
-    assert CliRunner().invoke(main, args).exit_code == 0
-    result = CliRunner().invoke(main, args + ["--resume", "--end-time", "0.2"])
-    assert result.exit_code != 0 and "--resume does not continue a run with [[emitter]]" in result.output, result.output
     assert "Traceback" not in result.output
+
+
+def test_a_resumed_run_with_emitters_and_sinks_is_the_uninterrupted_one(tmp_path):
+    """Run to 0.25 s, resume to 0.45 s (a layer in flight across the cut, particles drained before it): every
+    stored frame and every observable equal the run made in one go, bit for bit on the CPU."""
+    (tmp_path / "tap.toml").write_text(TAP.replace("{flow}", "speed = 1.3").replace("end = 0.4", "end = 0.45"))
+    common = ["--device", "cpu", "--cache-dir", str(tmp_path / "cache"), "--quiet"]
+    whole = ["scene", str(tmp_path / "tap.toml"), "-o", str(tmp_path / "whole.h5"), *common]
+    cut = ["scene", str(tmp_path / "tap.toml"), "-o", str(tmp_path / "cut.h5"), *common]
+    assert CliRunner().invoke(main, whole).exit_code == 0
+    assert CliRunner().invoke(main, cut + ["--end-time", "0.25"]).exit_code == 0
+    result = CliRunner().invoke(main, cut + ["--resume"])
+    assert result.exit_code == 0, result.output
+    with h5py.File(tmp_path / "whole.h5", "r") as a, h5py.File(tmp_path / "cut.h5", "r") as b:
+        assert b["observables/removed/value"][25] > 0, "nothing drained before the cut: the test tests less"
+        for name in ("particles/fluid/position", "particles/fluid/velocity", "particles/fluid/density",
+                     "observables/particles", "observables/emitted", "observables/removed",
+                     "observables/energy_change", "observables/energy_in", "observables/energy_out"):
+            assert np.array_equal(a[f"{name}/value"][:], b[f"{name}/value"][:], equal_nan=True), name
 
 
 def test_the_shipped_glass_tap_pours_into_the_glass(tmp_path):

@@ -21,9 +21,14 @@ from .emitters import Nozzle, capacity, resolve
 
 
 class Flows:
-    """nozzles: emitters.Nozzle (points inside solids or outside the domain dropped); sinks: (lower, upper) [m]
+    """MIN_GAP: a nozzle point with a live particle nearer than this many spacings is not emitted (the previous
+    layer lies one spacing away; water backed up to the nozzle, or a nozzle under water, is nearer);
+    nozzles: emitters.Nozzle (points inside solids or outside the domain dropped); sinks: (lower, upper) [m]
     boxes; emitted, removed: particles so far; energy_in, energy_out: kinetic + potential energy [J] the emitted
-    particles brought and the removed ones took (potential counted from `floor` along gravity, as the budget's)."""
+    particles brought and the removed ones took (potential counted from `floor` along gravity, as the budget's);
+    blocked: nozzle points not emitted because water was there."""
+
+    MIN_GAP = 0.75
 
     def __init__(self, scene, grid, params, end: float, floor: float = 0.0):
         self.nozzles = [self._inside(resolve(e, scene.particle_spacing, end, f"{scene.path}: "), grid, scene.path)
@@ -33,7 +38,7 @@ class Flows:
         self.sinks = [sink.box_in(lower, upper, params.h) for sink in scene.sinks]
         self.layers = [0] * len(self.nozzles)
         self.mass, self.gravity, self.floor = params.mass, np.asarray(params.gravity, float), floor
-        self.emitted = self.removed = 0
+        self.emitted = self.removed = self.blocked = 0
         self.energy_in = self.energy_out = 0.0
 
     @staticmethod
@@ -59,10 +64,14 @@ class Flows:
                                   np.linalg.norm(self.gravity) * np.sum(height)))
 
     def emit_due(self, solver, t: float) -> None:
-        """Every layer due by time t enters (placed where it would be had it entered on time)."""
+        """Every layer due by time t enters (placed where it would be had it entered on time), but for its points
+        with a particle nearer than MIN_GAP spacings: those are blocked this time (counted)."""
         for k, nozzle in enumerate(self.nozzles):
             while self.layers[k] < nozzle.layers_due(t):
                 x = nozzle.layer(self.layers[k], t)
+                clear = solver.nearest_fluid(x) >= self.MIN_GAP * nozzle.spacing
+                self.blocked += int(np.count_nonzero(~clear))
+                x = x[clear]
                 v = np.broadcast_to(nozzle.velocity, x.shape)
                 added = solver.emit(x, v)
                 self.emitted += added
@@ -107,7 +116,7 @@ class Flows:
                 chunk = self._chunk(t, substeps - done, dt)
                 steps += chunk
                 done += chunk
-        self.emitted, self.removed = int(last["emitted"]), int(last["removed"])
+        self.emitted, self.removed, self.blocked = int(last["emitted"]), int(last["removed"]), int(last["blocked"])
         self.energy_in, self.energy_out = float(last["energy_in"]), float(last["energy_out"])
         solver.next_id = seeded + self.emitted
 
@@ -121,4 +130,4 @@ class Flows:
         """The per-frame observables of the boundary (writer.FLOW_OBSERVABLES): live particles, emitted and
         removed so far, the energy [J] they brought in and took out."""
         return {"particles": live, "emitted": self.emitted, "removed": self.removed, "energy_in": self.energy_in,
-                "energy_out": self.energy_out}
+                "energy_out": self.energy_out, "blocked": self.blocked}

@@ -303,7 +303,7 @@ def _run_scene(scene, out: Path, end_time, device, neighbors, collision, cache_d
         elapsed = time.perf_counter() - started
         taken = solver.steps_done - steps_before  # this call's: a resumed run's earlier steps took other time
         if flows:
-            summary.update(particles=solver.n, emitted=flows.emitted, removed=flows.removed)
+            summary.update(particles=solver.n, emitted=flows.emitted, removed=flows.removed, blocked=flows.blocked)
         summary.update(steps=solver.steps_done, wall_s=elapsed, steps_per_s=taken / max(elapsed, 1e-9),
                        particle_steps_per_s=taken * solver.n / max(elapsed, 1e-9),
                        frames_written=writer.frames, **worst)

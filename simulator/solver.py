@@ -14,6 +14,7 @@ import warp as wp
 from . import collision_kernels as ck
 from . import continuity_kernels as dk
 from . import energy_kernels as ek
+from . import inflow_kernels as ik
 from . import sph_kernels as sk
 from .gradient import GradientCalibration
 from .cells import CellGrid
@@ -423,6 +424,18 @@ class Solver:
         self.next_id += k
         self._resize(n + k)
         return k
+
+    def nearest_fluid(self, points) -> np.ndarray:
+        """(K,) the distance [m] from each of `points` (K, 3) to the nearest live particle (h where none is within
+        h), on the neighbour lists of the last build: their slots hold the current positions."""
+        if self.n == 0 or len(points) == 0:
+            return np.full(len(points), self.model.params.h)
+        new = wp.array(np.asarray(points, np.float32), dtype=wp.vec3, device=self.device)
+        out = wp.empty(len(points), dtype=float, device=self.device)
+        wp.launch(ik.nearest_fluid_kernel(self.neighbors.name), dim=len(points), device=self.device,
+                  inputs=[new, self.fluid.x, *self.neighbors.arrays(), self.model.cells, self.model.constants],
+                  outputs=[out])
+        return np.sqrt(out.numpy())
 
     def remove(self, doomed) -> tuple[np.ndarray, np.ndarray]:
         """Remove the live particles for which doomed(x (n, 3), v (n, 3)) is True (issue 19's sinks); the others

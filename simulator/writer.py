@@ -44,9 +44,9 @@ OBSERVABLES = ("dt", "max_density_error", "max_compression", "max_expansion", "m
                "energy_kinetic", "energy_potential", "energy_elastic", "energy_total", "energy_change",
                "gradient_scale")
 #: a run with emitters or sinks also has these (inflow.Flows.counts): live particles, emitted and removed so far,
-#: and the energy they carried in and out [J]; its particle datasets hold one row per slot of the capacity, NaN
+#: the energy they carried in and out [J], nozzle points blocked by water so far; its particle datasets hold one row per slot of the capacity, NaN
 #: for a particle not emitted yet or removed
-FLOW_OBSERVABLES = ("particles", "emitted", "removed", "energy_in", "energy_out")
+FLOW_OBSERVABLES = ("particles", "emitted", "removed", "energy_in", "energy_out", "blocked")
 
 
 class TrajectoryWriter:

@@ -11,7 +11,8 @@ import trimesh
 from click.testing import CliRunner
 
 from cli.simulate import main
-from simulator.run import run_scene
+from simulator.inflow import Flows
+from simulator.run import prepare, run_scene
 from voxelizer.scene import load_scene
 
 SPACING = 0.01
@@ -159,3 +160,52 @@ def test_the_shipped_dragon_pour_pours_the_papers_65536_particles():
     nozzles = [resolve(e, scene.particle_spacing, scene.time["end"]) for e in scene.emitters]
     assert [len(n.points) for n in nozzles] == [32 * 32] and nozzles[0].layers_due(scene.time["end"]) == 64
     assert capacity(nozzles, 0, scene.time["end"]) == 65_536
+
+
+POOL = f"""
+[scene]
+name = "pool"
+particle_spacing = {SPACING}
+domain = {{ min = [0.0, 0.0, 0.0], max = [0.2, 0.2, 0.2] }}
+[[fluid]]
+min = [0.0, 0.0, 0.0]
+max = [0.2, 0.1, 0.2]
+[[emitter]]
+centre = [0.1, 0.05, 0.1]
+normal = [1.0, 0.0, 0.0]
+radius = 0.02
+speed = 0.5
+[time]
+end = 0.1
+output_rate = 20.0
+"""
+
+
+@pytest.mark.parametrize("gap", [Flows.MIN_GAP, 0.0])
+def test_a_nozzle_under_water_emits_into_no_particle(tmp_path, monkeypatch, gap):
+    """A nozzle inside a still pool, pointing sideways: at every layer, each particle that enters is at least
+    0.75 spacings from every live particle (the points nearer are blocked); with the check off (gap 0) some
+    enter nearer, so the check is what holds it."""
+    monkeypatch.setattr(Flows, "MIN_GAP", gap)
+    (tmp_path / "pool.toml").write_text(POOL)
+    setup = prepare(tmp_path / "pool.toml", device="cpu", cache_directory=tmp_path / "cache")
+    solver, flows = setup.solver, setup.flows
+    nearest = []
+    emit = solver.emit
+
+    def recording_emit(x, v):
+        live = solver.fluid.x.numpy()[:solver.n]
+        if len(x):
+            nearest.append(np.linalg.norm(x[:, None] - live[None], axis=-1).min())
+        return emit(x, v)
+
+    monkeypatch.setattr(solver, "emit", recording_emit)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        for _ in range(2):
+            flows.advance(solver, setup.substeps, setup.dt)
+    assert flows.layers[0] >= 5 and nearest and flows.emitted > 0
+    if gap:
+        assert flows.blocked > 0 and min(nearest) >= 0.75 * SPACING - 1e-6, (min(nearest), flows.blocked)
+    else:
+        assert min(nearest) < 0.75 * SPACING, f"without the check the nearest was {min(nearest):.4f} m: tests nothing"

@@ -16,7 +16,7 @@ import h5py
 import numpy as np
 
 from voxelizer import fileformat, picture
-from voxelizer.errors import InputFileError, OptionError
+from voxelizer.errors import InputFileError
 from voxelizer.scene import load_observations, object_names
 
 from . import observe, runfile, statistics
@@ -64,23 +64,24 @@ def evaluate_on_frames(path, probes_path, *, device=None, cache_directory=None) 
         raw_scene = tomllib.loads(run.attributes.get("scene_text", ""))
     except (KeyError, TypeError, tomllib.TOMLDecodeError) as exc:
         raise InputFileError(f"{run.path}: the run's parameters cannot be read back ({exc})") from None
-    if raw_scene.get("emitter") or raw_scene.get("sink"):  # its frames hold a varying number of particles
-        raise OptionError(f"--scene {probes_path}: not yet for a run with [[emitter]] or [[sink]] (issue 19); put "
-                          "the sections in its scene to sample them during the run")
     plan = observe.plan(sections["probes"], sections["gauges"], sections["forces"], object_names(raw_scene),
                         params.spacing, grid, params.dt, 1, str(probes_path), every=1)
     with h5py.File(run.path, "r", locking=False) as f:
         steps = f["particles/fluid/position/step"][:]
     first = run.frame(0)
+    live = np.all(np.isfinite(first["position"]), axis=1)  # emitters: a row per slot, NaN where none is (yet)
     upper = np.asarray(grid.origin) + np.asarray(grid.shape) * grid.voxel_size
-    solver = Solver(params, first["position"], first["velocity"], np.frombuffer(fileformat.pack_bits(grid.solid()), np.uint8),
-                    grid.shape, grid.origin, grid.voxel_size, (np.asarray(grid.origin), upper),
-                    neighbors=run.attributes.get("neighbors", "sorted"), collision="none", device=device)
+    solver = Solver(params, first["position"][live], first["velocity"][live],
+                    np.frombuffer(fileformat.pack_bits(grid.solid()), np.uint8), grid.shape, grid.origin,
+                    grid.voxel_size, (np.asarray(grid.origin), upper), neighbors=run.attributes.get("neighbors", "sorted"),
+                    collision="none", device=device, capacity=run.particles)
     solver.observers = observe.Observers(plan, solver, labels=grid.labels, grid=grid)
     collected = {}
     for index in range(run.frames):
         frame = run.frame(index)
-        solver.load_state(frame["position"], frame["velocity"], frame["density"], int(steps[index]))
+        order = np.flatnonzero(np.all(np.isfinite(frame["position"]), axis=1)).astype(np.int32)
+        solver.load_state(frame["position"], frame["velocity"], frame["density"], int(steps[index]),
+                          order=None if len(order) == run.particles else order)
         solver.sample_now()
         for key, (values, _) in solver.observers.collect(solver.steps_done, solver.steps_done + 1).items():
             collected.setdefault(key, []).append(values[0])

@@ -209,3 +209,20 @@ def test_a_nozzle_under_water_emits_into_no_particle(tmp_path, monkeypatch, gap)
         assert flows.blocked > 0 and min(nearest) >= 0.75 * SPACING - 1e-6, (min(nearest), flows.blocked)
     else:
         assert min(nearest) < 0.75 * SPACING, f"without the check the nearest was {min(nearest):.4f} m: tests nothing"
+
+
+def test_probes_evaluated_on_the_frames_of_a_run_with_emitters_see_the_jet_arrive(tmp_path):
+    """`simulate probes --scene` on a run whose frames hold a varying number of particles: a probe on the jet's
+    axis reads nothing (NaN) before the jet reaches it and water's density once it flows past."""
+    from simulator.probes import evaluate_on_frames
+
+    summary, s = run(tmp_path, TAP.replace("{flow}", "speed = 1.0"))
+    (tmp_path / "probe.toml").write_text('[[probe]]\nname = "axis"\npoint = [0.1, 0.15, 0.1]\n')
+    series = evaluate_on_frames(tmp_path / "tap.h5", tmp_path / "probe.toml", device="cpu",
+                                cache_directory=tmp_path / "cache")
+    density = series["probes/axis/density"]["value"][:, 0]
+    time = series["probes/axis/density"]["time"]
+    arrival = 0.1 / 1.0  # 0.1 m below the nozzle at ≥ 1 m/s: not before 0.1 s
+    assert np.all(np.isnan(density[time < 0.5 * arrival])), density  # NaN: no particle within reach
+    during = (time > 0.15) & (time < 0.3)
+    assert np.all(density[during] > 300), density  # inside the jet (its edge particles see part of a support)

@@ -19,6 +19,10 @@ from voxelizer.errors import SceneError
 from voxelizer.flows import Emitter
 
 
+#: a layer larger than this is a typo (a radius in mm, a size in the wrong unit), not a nozzle
+MAX_NOZZLE_POINTS = 10_000_000
+
+
 @dataclasses.dataclass(frozen=True)
 class Nozzle:
     """An emitter resolved at spacing s: points (P, 3) [m] of one layer on its plane, velocity (3,) [m/s],
@@ -56,10 +60,14 @@ class Nozzle:
         return self.points + self.velocity * max(t - due, 0.0)
 
 
-def nozzle_points(emitter: Emitter, spacing: float) -> np.ndarray:
+def nozzle_points(emitter: Emitter, spacing: float, where: str = "") -> np.ndarray:
     """The lattice of one layer (P, 3) [m]: a square lattice of pitch `spacing` in the nozzle's plane about its
     centre, the points inside the disc (radius) or filling the rectangle (size, rounded to whole spacings)."""
     a, b = emitter.axes()
+    area = math.pi * emitter.radius**2 if emitter.radius is not None else emitter.size[0] * emitter.size[1]
+    if area / spacing**2 > MAX_NOZZLE_POINTS:
+        raise SceneError(f"{where}emitter '{emitter.name}': its nozzle holds about {area / spacing**2:.3g} lattice points at "
+                         f"spacing {spacing:g} m, more than {MAX_NOZZLE_POINTS:,} a layer; check its radius or size")
     if emitter.radius is not None:
         reach = int(math.floor(emitter.radius / spacing))
         i, j = np.meshgrid(np.arange(-reach, reach + 1), np.arange(-reach, reach + 1), indexing="ij")
@@ -75,7 +83,7 @@ def nozzle_points(emitter: Emitter, spacing: float) -> np.ndarray:
 
 def resolve(emitter: Emitter, spacing: float, end: float, where: str = "") -> Nozzle:
     """The emitter at `spacing` for a run ending at `end` [s]. Raises SceneError when it lets nothing in."""
-    points = nozzle_points(emitter, spacing)
+    points = nozzle_points(emitter, spacing, where)
     if len(points) == 0:  # a disc narrower than half a spacing holds only its centre, so never: kept as a guard
         raise SceneError(f"{where}emitter '{emitter.name}' holds no lattice point at spacing {spacing:g} m")
     speed = emitter.speed if emitter.speed is not None else emitter.rate / (len(points) * spacing**2)

@@ -119,6 +119,10 @@ class Flows:
         self.emitted, self.removed, self.blocked = int(last["emitted"]), int(last["removed"]), int(last["blocked"])
         self.energy_in, self.energy_out = float(last["energy_in"]), float(last["energy_out"])
         solver.next_id = seeded + self.emitted
+        # the lists of the loaded state, as the uninterrupted run had them after its frame's last step (and its
+        # sinks' compaction): the next layer's crowding check walks them (the sort is stable: the next step's
+        # build orders the slots as before)
+        solver.relist()
 
     def in_a_sink(self, x: np.ndarray, v: np.ndarray) -> np.ndarray:
         inside = np.zeros(len(x), bool)

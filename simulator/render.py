@@ -162,7 +162,7 @@ class FrameRenderer:
         self.particles = self.ax.scatter(screen[order, 0], screen[order, 1], s=sizes[order], c=colours[order],
                                          linewidths=0, marker="o", zorder=2)
         self.fig.suptitle(f"{self.run.name}: frame {frame['index']} (of 0-{self.run.frames - 1}), "
-                          f"t = {frame['time']:.3f} s, {len(values):,} particles", fontsize=10)
+                          f"t = {frame['time']:.3f} s, {live_count(frame):,} particles", fontsize=10)
         return picture.pixels(self.fig)
 
 
@@ -175,8 +175,13 @@ class FrameRenderer:
         self.particles = self.ax.add_collection(PolyCollection(polygons, facecolors=rgb, edgecolors=rgb,
                                                                linewidths=0.2, zorder=2))
         self.fig.suptitle(f"{self.run.name}: frame {frame['index']} (of 0-{self.run.frames - 1}), "
-                          f"t = {frame['time']:.3f} s, surface of {len(values):,} particles", fontsize=10)
+                          f"t = {frame['time']:.3f} s, surface of {live_count(frame):,} particles", fontsize=10)
         return picture.pixels(self.fig)
+
+
+def live_count(frame: dict) -> int:
+    """Particles in the frame (a run with emitters stores a row per slot of its capacity, NaN where none is)."""
+    return int(np.count_nonzero(np.all(np.isfinite(frame["position"]), axis=1)))
 
 
 def stiffness(run) -> float:

@@ -102,6 +102,10 @@ def prepare(scene_path, *, device=None, neighbors="sorted", collision="swept", c
         end = max(float(params.end_time), float(end_time or 0.0))
         flows = Flows(scene, grid, params, end)
         capacity = flows.capacity(len(positions), end)
+        if capacity == 0:
+            raise SceneError(f"{scene.path}: no particle would ever be in the scene: no [[fluid]] block, and no "
+                             f"emitter opens before the end ({end:g} s; their start: "
+                             + ", ".join(f"{e.name} {e.start:g} s" for e in scene.emitters) + ")")
         check_particle_memory(capacity, device)
     solver = Solver(params, positions, velocities, solid_packed, grid.shape, grid.origin, grid.voxel_size,
                     (np.asarray(grid.origin), upper), neighbors=neighbors, collision=collision, device=device,

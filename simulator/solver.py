@@ -270,12 +270,14 @@ class Solver:
 
     def advance(self, steps: int, dt: float, use_graph: bool = True, frame_start: int | None = None):
         """`steps` steps of `dt` [s]; on CUDA, pairs of steps replay one captured graph. The gradient correction
-        is measured after them, once per call (a frame's worth of steps in a run), for the next call: so a stored
-        frame holds the correction its next step uses (`gradient_scale`, what a resumed run restores).
+        is measured after them, once per call (a frame's worth of steps in a run; with emitters, once per chunk
+        between layers), for the next call: so a stored frame holds the correction its next step uses
+        (`gradient_scale`, what a resumed run restores).
         frame_start: the step the observers' frame began at, when a frame's steps come in several calls
-        (emitters, inflow.py); default this call's first."""
-        if self.observers is not None:
-            self.observers.begin(self.steps_done if frame_start is None else frame_start)
+        (emitters, inflow.py): only the call that starts the frame begins the observers' frame (a later call
+        would rewind their clock onto the samples already taken); default this call's first."""
+        if self.observers is not None and (frame_start is None or frame_start == self.steps_done):
+            self.observers.begin(self.steps_done)
         pairs, odd = divmod(steps, 2)
         if pairs and use_graph and self.device.is_cuda:
             # a graph replays the arrays it was captured on, and an odd step leaves the state in others: with
@@ -453,6 +455,11 @@ class Solver:
                 array[:left].assign(values)
         self._resize(left)
         return x[gone], v[gone]
+
+    def relist(self) -> None:
+        """Build the neighbour lists (and densities) of the current state now, as a step's start does."""
+        if self.n:
+            self._neighbors_and_density()
 
     def _resize(self, n: int) -> None:
         """The live count is now n: the kernels' launches (and the graphs holding them) follow it."""

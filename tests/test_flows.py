@@ -116,10 +116,14 @@ def test_a_nozzle_wholly_in_a_solid_is_refused_clearly(tmp_path):
     assert "Traceback" not in result.output
 
 
-def test_a_resumed_run_with_emitters_and_sinks_is_the_uninterrupted_one(tmp_path):
-    """Run to 0.25 s, resume to 0.45 s (a layer in flight across the cut, particles drained before it): every
-    stored frame and every observable equal the run made in one go, bit for bit on the CPU."""
-    (tmp_path / "tap.toml").write_text(TAP.replace("{flow}", "speed = 1.3").replace("end = 0.4", "end = 0.45"))
+@pytest.mark.parametrize("scene", ["tap", "pool"])
+def test_a_resumed_run_with_emitters_and_sinks_is_the_uninterrupted_one(tmp_path, scene):
+    """Run to 0.25 s, resume to 0.45 s: every stored frame and every observable equal the run made in one go, bit
+    for bit on the CPU. The tap has a layer in flight across the cut and particles drained before it; the pool's
+    nozzle is under water, so the layers after the cut are blocked by the lists the resumed run rebuilds."""
+    text = TAP.replace("{flow}", "speed = 1.3") if scene == "tap" else \
+        POOL.replace("output_rate = 20.0", "output_rate = 100.0") + '[[sink]]\nmin = [0.18, 0.0, 0.0]\nmax = [0.2, 0.2, 0.2]\n'
+    (tmp_path / "tap.toml").write_text(text.replace("end = 0.4\n", "end = 0.45\n").replace("end = 0.1\n", "end = 0.45\n"))
     common = ["--device", "cpu", "--cache-dir", str(tmp_path / "cache"), "--quiet"]
     whole = ["scene", str(tmp_path / "tap.toml"), "-o", str(tmp_path / "whole.h5"), *common]
     cut = ["scene", str(tmp_path / "tap.toml"), "-o", str(tmp_path / "cut.h5"), *common]
@@ -128,9 +132,10 @@ def test_a_resumed_run_with_emitters_and_sinks_is_the_uninterrupted_one(tmp_path
     result = CliRunner().invoke(main, cut + ["--resume"])
     assert result.exit_code == 0, result.output
     with h5py.File(tmp_path / "whole.h5", "r") as a, h5py.File(tmp_path / "cut.h5", "r") as b:
-        assert b["observables/removed/value"][25] > 0, "nothing drained before the cut: the test tests less"
+        what = "removed" if scene == "tap" else "blocked"
+        assert b[f"observables/{what}/value"][25] > 0, f"nothing {what} before the cut: the test tests less"
         for name in ("particles/fluid/position", "particles/fluid/velocity", "particles/fluid/density",
-                     "observables/particles", "observables/emitted", "observables/removed",
+                     "observables/particles", "observables/emitted", "observables/removed", "observables/blocked",
                      "observables/energy_change", "observables/energy_in", "observables/energy_out"):
             assert np.array_equal(a[f"{name}/value"][:], b[f"{name}/value"][:], equal_nan=True), name
 
@@ -226,3 +231,42 @@ def test_probes_evaluated_on_the_frames_of_a_run_with_emitters_see_the_jet_arriv
     assert np.all(np.isnan(density[time < 0.5 * arrival])), density  # NaN: no particle within reach
     during = (time > 0.15) & (time < 0.3)
     assert np.all(density[during] > 300), density  # inside the jet (its edge particles see part of a support)
+
+
+def test_probes_sampled_during_an_emitting_run_keep_every_step(tmp_path):
+    """A frame's steps run in chunks between layers; the in-run probe still samples every step once, in order,
+    and reads the same as the probe evaluated on the stored frames at the frames' steps."""
+    from simulator.probes import evaluate_on_frames
+
+    # at 3 m/s a layer enters every 3.3 ms: three chunks a frame of 10 ms
+    text = TAP.replace("{flow}", "speed = 3.0") + '[[probe]]\nname = "axis"\npoint = [0.1, 0.15, 0.1]\n'
+    summary, _ = run(tmp_path, text)
+    with h5py.File(tmp_path / "tap.h5", "r") as f:
+        steps = f["observables/probes/axis/density/step"][:]
+        sampled = f["observables/probes/axis/density/value"][:, 0]
+        frame_steps = f["particles/fluid/position/step"][:]
+    assert np.array_equal(steps, np.arange(summary["steps"] + 1)), (steps[:5], len(steps), summary["steps"])
+    (tmp_path / "probe.toml").write_text('[[probe]]\nname = "axis"\npoint = [0.1, 0.15, 0.1]\n')
+    on_frames = evaluate_on_frames(tmp_path / "tap.h5", tmp_path / "probe.toml", device="cpu",
+                                   cache_directory=tmp_path / "cache")["probes/axis/density"]["value"][:, 0]
+    assert np.allclose(sampled[frame_steps], on_frames, rtol=1e-4, equal_nan=True), (sampled[frame_steps], on_frames)
+
+
+@pytest.mark.parametrize("change, message", [
+    (lambda t: t.replace("radius = 0.02", "radius = 200.0"), "more than 10,000,000 a layer; check its radius"),
+    (lambda t: t.split("[[sink]]")[0].replace("stop = 0.3", "start = 0.5") + "[time]\nend = 0.1\n",
+     "no particle would ever be in the scene"),
+])
+def test_an_emitter_that_cannot_be_is_one_clear_line(tmp_path, change, message):
+    (tmp_path / "bad.toml").write_text(change(TAP.replace("{flow}", "speed = 1.0")))
+    result = CliRunner().invoke(main, ["scene", str(tmp_path / "bad.toml"), "-o", str(tmp_path / "b.h5"),
+                                       "--device", "cpu", "--cache-dir", str(tmp_path / "cache")])
+    assert result.exit_code != 0 and message in result.output and "Traceback" not in result.output, result.output
+    assert not (tmp_path / "b.h5").exists()
+
+
+def test_an_emitter_only_scene_without_a_domain_gets_a_grid_around_its_nozzle(tmp_path):
+    text = ("[scene]\nparticle_spacing = 0.01\n[[emitter]]\ncentre = [0.0, 0.3, 0.0]\nnormal = [0, -1, 0]\n"
+            "radius = 0.02\nspeed = 1.0\n[time]\nend = 0.05\n")
+    summary, s = run(tmp_path, text, name="bare")
+    assert summary["emitted"] > 0 and s["particles"][-1] == summary["emitted"]

@@ -34,6 +34,12 @@ class Emitter:
     start: float
     stop: float | None
 
+    def bounds(self) -> tuple[tuple, tuple]:
+        """(lower, upper) [m] of a box holding the nozzle (a grid fitted to the scene must include it)."""
+        reach = self.radius if self.radius is not None else 0.5 * float(np.hypot(*self.size))
+        centre = np.asarray(self.centre, float)
+        return tuple((centre - reach).tolist()), tuple((centre + reach).tolist())
+
     def axes(self) -> tuple[np.ndarray, np.ndarray]:
         """Two unit vectors spanning the nozzle's plane: (a, b), b = normal × a (the rectangle's sides)."""
         n = np.asarray(self.normal, float)

@@ -38,6 +38,7 @@ class Flows:
         self.sinks = [sink.box_in(lower, upper, params.h) for sink in scene.sinks]
         self.layers = [0] * len(self.nozzles)
         self.mass, self.gravity, self.floor = params.mass, np.asarray(params.gravity, float), floor
+        self.rest_density, self.stiffness = params.rest_density, params.stiffness
         self.emitted = self.removed = self.blocked = 0
         self.energy_in = self.energy_out = 0.0
 
@@ -62,6 +63,12 @@ class Flows:
         height = -(x @ self.gravity) / max(float(np.linalg.norm(self.gravity)), 1e-30) - self.floor
         return float(self.mass * (0.5 * np.sum(v.astype(np.float64) ** 2) +
                                   np.linalg.norm(self.gravity) * np.sum(height)))
+
+    def elastic(self, rho: np.ndarray, scale: float) -> float:
+        """Elastic energy [J] of particles at densities rho, as the budget counts it (energy_kernels.py:
+        s m k (ln(rho/rho0) + rho0/rho - 1) above rho0, 0 below)."""
+        ratio = np.maximum(rho.astype(np.float64) / self.rest_density, 1.0)
+        return float(scale * self.mass * self.stiffness * np.sum(np.log(ratio) + 1.0 / ratio - 1.0))
 
     def emit_due(self, solver, t: float) -> None:
         """Every layer due by time t enters (placed where it would be had it entered on time), but for its points
@@ -94,9 +101,9 @@ class Flows:
             solver.advance(chunk, dt, use_graph=math.isinf(self.next_due(t)), frame_start=frame_start)
             done += chunk
         if self.sinks:
-            x, v = solver.remove(self.in_a_sink)
+            x, v, rho = solver.remove(self.in_a_sink)
             self.removed += len(x)
-            self.energy_out += self.energy(x, v)
+            self.energy_out += self.energy(x, v) + self.elastic(rho, solver.gradient.value())
 
     def _chunk(self, t: float, remaining: int, dt: float) -> int:
         """Steps from time t until the next layer is due (at least 1, at most `remaining`)."""

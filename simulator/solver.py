@@ -439,14 +439,15 @@ class Solver:
                   outputs=[out])
         return np.sqrt(out.numpy())
 
-    def remove(self, doomed) -> tuple[np.ndarray, np.ndarray]:
+    def remove(self, doomed) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Remove the live particles for which doomed(x (n, 3), v (n, 3)) is True (issue 19's sinks); the others
-        move up into the first slots, in their order. Returns the removed ones' (positions, velocities)."""
+        move up into the first slots, in their order. Returns the removed ones' (positions, velocities, densities)."""
         s, n = self.fluid, self.n
         x, v = s.x.numpy()[:n].copy(), s.v.numpy()[:n].copy()  # copies: on the CPU .numpy() is a view
+        rho = s.rho.numpy()[:n].copy()
         gone = np.asarray(doomed(x, v), bool)
         if not gone.any():
-            return x[:0], v[:0]
+            return x[:0], v[:0], rho[:0]
         keep = ~gone
         left = int(keep.sum())
         for array in (s.x, s.v, s.ids) + ((s.rho,) if self.continuity else ()):
@@ -454,7 +455,7 @@ class Solver:
             if left:
                 array[:left].assign(values)
         self._resize(left)
-        return x[gone], v[gone]
+        return x[gone], v[gone], rho[gone]
 
     def relist(self) -> None:
         """Build the neighbour lists (and densities) of the current state now, as a step's start does."""

@@ -91,7 +91,8 @@ def output_paths(output, run_path: Path, indices: list, fmt: str | None,
 
 
 def export(path, output, *, frame=None, frames=None, fmt=None) -> dict:
-    """Write frames of the run at `path` as point files (all frames unless --frame/--frames). Returns a summary.
+    """Write frames of the run at `path` as point files (all frames unless --frame/--frames). Returns a summary
+    (points: each file's; particles: the most of them).
 
     Each file is written under a temporary name and renamed. Raises InputFileError (the run), OptionError
     (frames, format, output).
@@ -103,11 +104,12 @@ def export(path, output, *, frame=None, frames=None, fmt=None) -> dict:
     indices = select_frames(frame, frames, run.frames, default="all")
     paths, fmt = output_paths(output, run.path, indices, fmt)
     encode = ply_bytes if fmt == "ply" else vtk_bytes
-    written, done = 0, []
+    written, done, points = 0, [], []
     try:
         for index, target in zip(indices, paths):
             frame = run.frame(index)
             live = np.all(np.isfinite(frame["position"]), axis=1)  # emitters: slots not emitted yet or removed
+            points.append(int(live.sum()))
             if not live.all():
                 frame = {name: value[live] if isinstance(value, np.ndarray) else value for name, value in frame.items()}
             data = encode(frame, f"voxsph {run.name} frame {index} t = {run.times[index]:.6g} s")
@@ -119,4 +121,5 @@ def export(path, output, *, frame=None, frames=None, fmt=None) -> dict:
             target.unlink(missing_ok=True)
         raise
     return {"run": str(path), "format": fmt, "frames": indices, "files": [str(p) for p in paths],
-            "particles": run.particles, "bytes": written, "wall_s": round(time.perf_counter() - started, 4)}
+            "particles": max(points), "points": points, "bytes": written,
+            "wall_s": round(time.perf_counter() - started, 4)}

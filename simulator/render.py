@@ -125,6 +125,7 @@ class FrameRenderer:
         self.marker = (diameter * 72.0 / picture.DPI) ** 2
         self.voxel_marker = self.marker * (grid.voxel_size / spacing) ** 2 if grid is not None else self.marker
         self.particles = None
+        self.most = 0  # the most particles a drawn frame held (a run with emitters varies)
         self.surface = None
         if surface:
             from .render_surface import SurfaceLayer
@@ -147,6 +148,7 @@ class FrameRenderer:
     def draw(self, frame: dict) -> np.ndarray:
         """Pixels of `frame` (runfile.Run.frame), uint8 (H, W, 3)."""
         values = colour_values(frame, self.quantity, self.run.rest_density(), stiffness(self.run))
+        self.most = max(self.most, live_count(frame))
         if self.surface is not None:
             return self._draw_surface(frame, values)
         screen, depth = self.camera.project(frame["position"])
@@ -237,7 +239,7 @@ def render(path, output=None, *, frame=None, frames=None, quantity="speed", view
     per_frame = (time.perf_counter() - drawn) / len(indices)  # drawing and encoding
     return {
         "run": str(path), "output": str(output), "frames": indices, "times": [float(run.times[i]) for i in indices],
-        "particles": run.particles, "size": list(size), "view": view, "color": quantity,
+        "particles": renderer.most, "size": list(size), "view": view, "color": quantity,
         "color_range": list(scale), "color_label": COLOURS[quantity][0], "boundary": grid is not None,
         "voxel_file": str(voxel_file) if voxel_file else None,
         "note": renderer.note, "fps": fps if len(indices) > 1 else None, "file_bytes": file_bytes, "surface": surface,

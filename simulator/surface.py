@@ -122,6 +122,7 @@ def surface(path, output, *, frame=None, frames=None, fmt=None, on_frame=None, *
                                         f"voxsph {run.name} frame {index} t = {run.times[index]:.6g} s surface"))
             done.append(target)
             rows.append({"frame": index, "time": float(run.times[index]), "file": str(target),
+                         "particles": int(np.all(np.isfinite(data["position"]), axis=1).sum()),
                          "vertices": len(vertices), "triangles": len(triangles), "seconds": round(seconds, 3)})
             if on_frame:
                 on_frame(index, count, len(indices))
@@ -129,5 +130,6 @@ def surface(path, output, *, frame=None, frames=None, fmt=None, on_frame=None, *
         for target in done:
             target.unlink(missing_ok=True)
         raise
-    return {"run": str(path), "format": fmt, "particles": run.particles, "parameters": dataclasses.asdict(p),
+    return {"run": str(path), "format": fmt, "particles": max(r["particles"] for r in rows),
+            "parameters": dataclasses.asdict(p),
             "frames": rows, "files": [str(t) for t in paths], "wall_s": round(time.perf_counter() - started, 3)}

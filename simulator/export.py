@@ -16,7 +16,7 @@ import numpy as np
 from voxelizer.errors import OptionError
 from voxelizer.fileformat import write_atomic
 
-from .runfile import open_run, select_frames
+from .runfile import live_rows, open_run, select_frames
 
 FORMATS = ("ply", "vtk")
 _PLY_FIELDS = ("x", "y", "z", "vx", "vy", "vz", "density", "speed")
@@ -108,7 +108,7 @@ def export(path, output, *, frame=None, frames=None, fmt=None) -> dict:
     try:
         for index, target in zip(indices, paths):
             frame = run.frame(index)
-            live = np.all(np.isfinite(frame["position"]), axis=1)  # emitters: slots not emitted yet or removed
+            live = live_rows(frame["position"])
             points.append(int(live.sum()))
             if not live.all():
                 frame = {name: value[live] if isinstance(value, np.ndarray) else value for name, value in frame.items()}

@@ -18,6 +18,7 @@ import numpy as np
 from voxelizer.errors import SceneError
 
 from .emitters import Nozzle, capacity, resolve
+from .particles import where_free
 
 
 class Flows:
@@ -45,10 +46,7 @@ class Flows:
     @staticmethod
     def _inside(nozzle: Nozzle, grid, where) -> Nozzle:
         """The nozzle without the points that lie outside the domain or in a solid voxel (never emitted)."""
-        index = np.floor((nozzle.points - np.asarray(grid.origin)) / grid.voxel_size).astype(np.int64)
-        inside = np.all((index >= 0) & (index < np.asarray(grid.shape)), axis=1)
-        free = inside.copy()
-        free[inside] = ~grid.solid()[tuple(index[inside].T)]
+        _, free = where_free(nozzle.points, grid)
         if not free.any():
             raise SceneError(f"{where}: emitter '{nozzle.name}': every point of its nozzle lies outside the domain or "
                              "in a solid; move its centre into free space")
@@ -93,36 +91,37 @@ class Flows:
 
     def advance(self, solver, steps: int, dt: float) -> None:
         """A frame's `steps` steps of dt, in chunks between the layers due in it; then the sinks drain."""
-        frame_start, done = solver.steps_done, 0
-        while done < steps:
-            t = solver.steps_done * dt
-            self.emit_due(solver, t)
-            chunk = self._chunk(t, steps - done, dt)
+        frame_start = solver.steps_done
+        for t, chunk in self._chunks(frame_start, steps, dt, lambda t: self.emit_due(solver, t)):
             solver.advance(chunk, dt, use_graph=math.isinf(self.next_due(t)), frame_start=frame_start)
-            done += chunk
         if self.sinks:
             x, v, rho = solver.remove(self.in_a_sink)
             self.removed += len(x)
             self.energy_out += self.energy(x, v) + self.elastic(rho, solver.gradient.value())
 
-    def _chunk(self, t: float, remaining: int, dt: float) -> int:
-        """Steps from time t until the next layer is due (at least 1, at most `remaining`)."""
-        wait = self.next_due(t) - t
-        return remaining if math.isinf(wait) else min(max(int(math.ceil(wait / dt - 1e-9)), 1), remaining)
+    def _chunks(self, first_step: int, steps: int, dt: float, at_start):
+        """The schedule of a frame's steps: at_start(t) at each chunk's start (the layers due then enter), then
+        (t, the chunk's steps: until the next layer is due, at least 1)."""
+        step, done = first_step, 0
+        while done < steps:
+            t = step * dt
+            at_start(t)
+            wait = self.next_due(t) - t
+            chunk = steps - done if math.isinf(wait) else min(max(int(math.ceil(wait / dt - 1e-9)), 1), steps - done)
+            yield t, chunk
+            step += chunk
+            done += chunk
 
     def restore(self, solver, frames: int, substeps: int, dt: float, last: dict) -> None:
         """Where the boundary stood after `frames` frames of a run being resumed: the totals from its last frame's
         observables (`last`), each nozzle's layers from the same schedule `advance` keeps (a function of time)."""
+        def count_due(t):
+            self.layers = [max(k, n.layers_due(t)) for k, n in zip(self.layers, self.nozzles)]
+
+        for frame in range(frames):
+            for _ in self._chunks(frame * substeps, substeps, dt, count_due):
+                pass
         seeded = solver.next_id
-        steps = 0
-        for _ in range(frames):
-            done = 0
-            while done < substeps:
-                t = steps * dt
-                self.layers = [max(k, n.layers_due(t)) for k, n in zip(self.layers, self.nozzles)]
-                chunk = self._chunk(t, substeps - done, dt)
-                steps += chunk
-                done += chunk
         self.emitted, self.removed, self.blocked = int(last["emitted"]), int(last["removed"]), int(last["blocked"])
         self.energy_in, self.energy_out = float(last["energy_in"]), float(last["energy_out"])
         solver.next_id = seeded + self.emitted

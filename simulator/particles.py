@@ -49,6 +49,19 @@ def in_domain(block, grid: VoxelGrid) -> tuple[np.ndarray, np.ndarray]:
     return np.maximum(block.lower, grid.origin), np.minimum(block.upper, top)
 
 
+def where_free(points: np.ndarray, grid: VoxelGrid, solid=None) -> tuple[np.ndarray, np.ndarray]:
+    """(inside the grid, inside it and in a free voxel) masks (N,) of points (N, 3) [m]. The kernels hold
+    positions in float32 and find voxels as (x - origin) · (1 / d) in float64: decided here the same way, or a point
+    on a voxel face could start in a voxel the kernels call solid. solid: grid.solid(), when the caller has it."""
+    points = np.asarray(points, np.float32).astype(np.float64)
+    idx = np.floor((points - np.asarray(grid.origin)) * (1.0 / grid.voxel_size)).astype(np.int64)
+    inside = np.all((idx >= 0) & (idx < np.asarray(grid.shape)), axis=1)
+    free = inside.copy()
+    solid = grid.solid() if solid is None else solid
+    free[inside] = ~solid[tuple(idx[inside].T)]
+    return inside, free
+
+
 def seed(blocks, spacing: float, grid: VoxelGrid):
     """Particles of all fluid blocks, on the grid's lattice (`grid_lattice`). Returns (positions (N, 3),
     velocities (N, 3), removed counts dict, the index of each particle's block (N,)).
@@ -58,18 +71,14 @@ def seed(blocks, spacing: float, grid: VoxelGrid):
     positions, velocities, block_of = [], [], []
     removed = {"outside_domain": 0, "inside_solid": 0}
     solid = grid.solid()
-    shape = np.asarray(grid.shape)
     for index, block in enumerate(blocks):
-        # the kernels hold positions in float32 and find voxels as (x - origin) · (1 / d) in float64: decide here the
-        # same way, or a lattice point on a voxel face can start in a voxel the kernels call solid
         # only the points within the domain are made: those beyond it are counted, never allocated
         points = grid_lattice(*in_domain(block, grid), spacing, grid).astype(np.float32).astype(np.float64)
         beyond = lattice_count(block.lower, block.upper, spacing, grid) - len(points)
-        idx = np.floor((points - np.asarray(grid.origin)) * (1.0 / grid.voxel_size)).astype(np.int64)
-        inside_grid = np.all((idx >= 0) & (idx < shape), axis=1)
+        inside_grid, free = where_free(points, grid, solid)
         removed["outside_domain"] += beyond + int(np.count_nonzero(~inside_grid))
-        points, idx = points[inside_grid], idx[inside_grid]
-        free = ~solid[idx[:, 0], idx[:, 1], idx[:, 2]]
+        points = points[inside_grid]
+        free = free[inside_grid]
         removed["inside_solid"] += int(np.count_nonzero(~free))
         positions.append(points[free])
         velocities.append(np.broadcast_to(np.asarray(block.velocity, float), (int(free.sum()), 3)))

@@ -69,7 +69,7 @@ def evaluate_on_frames(path, probes_path, *, device=None, cache_directory=None) 
     with h5py.File(run.path, "r", locking=False) as f:
         steps = f["particles/fluid/position/step"][:]
     first = run.frame(0)
-    live = np.all(np.isfinite(first["position"]), axis=1)  # emitters: a row per slot, NaN where none is (yet)
+    live = runfile.live_rows(first["position"])
     upper = np.asarray(grid.origin) + np.asarray(grid.shape) * grid.voxel_size
     solver = Solver(params, first["position"][live], first["velocity"][live],
                     np.frombuffer(fileformat.pack_bits(grid.solid()), np.uint8), grid.shape, grid.origin,
@@ -79,7 +79,7 @@ def evaluate_on_frames(path, probes_path, *, device=None, cache_directory=None) 
     collected = {}
     for index in range(run.frames):
         frame = run.frame(index)
-        order = np.flatnonzero(np.all(np.isfinite(frame["position"]), axis=1)).astype(np.int32)
+        order = np.flatnonzero(runfile.live_rows(frame["position"])).astype(np.int32)
         solver.load_state(frame["position"], frame["velocity"], frame["density"], int(steps[index]),
                           order=None if len(order) == run.particles else order)
         solver.sample_now()

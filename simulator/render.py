@@ -20,7 +20,7 @@ from voxelizer import picture
 from voxelizer.errors import OptionError
 
 from .params import pressure
-from .runfile import domain_box, find_voxel_file, open_run, select_frames
+from .runfile import domain_box, find_voxel_file, live_rows, open_run, select_frames
 
 DEFAULT_SIZE = (1000, 700)
 VIEWS = ("x", "y", "z", "iso")
@@ -183,7 +183,7 @@ class FrameRenderer:
 
 def live_count(frame: dict) -> int:
     """Particles in the frame (a run with emitters stores a row per slot of its capacity, NaN where none is)."""
-    return int(np.count_nonzero(np.all(np.isfinite(frame["position"]), axis=1)))
+    return int(np.count_nonzero(live_rows(frame["position"])))
 
 
 def stiffness(run) -> float:

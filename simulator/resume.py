@@ -21,7 +21,7 @@ import numpy as np
 
 from voxelizer.errors import InputFileError, OptionError
 
-from .runfile import open_run, whole_frames
+from .runfile import live_rows, open_run, whole_frames
 from .writer import FLOW_OBSERVABLES, OBSERVABLES
 
 FLUID = "particles/fluid"
@@ -93,7 +93,7 @@ def check_run(path: Path, scene) -> Checkpoint:
             from None
     live = checkpoint.order[checkpoint.order >= 0]  # emitters: the slots beyond the live particles hold -1
     if not (len(np.unique(live)) == len(live) and np.all(live < run.particles)
-            and np.array_equal(np.sort(live), np.flatnonzero(np.isfinite(checkpoint.position[:, 0])))):
+            and np.array_equal(np.sort(live), np.flatnonzero(live_rows(checkpoint.position)))):
         raise InputFileError(f"{path}: frame {k}'s solver_order is not a permutation of its "
                              f"{len(live):,} particles (a damaged file); pass --overwrite to start again")
     checkpoint.order = live

@@ -66,6 +66,12 @@ class Run:
         return float(self.attributes.get("parameters", {}).get("rest_density", 1000.0))
 
 
+def live_rows(positions: np.ndarray) -> np.ndarray:
+    """(N,) bool: the rows of a frame's positions (N, 3) that hold a particle. A run with emitters or sinks stores
+    one row per slot of its capacity, NaN for a particle not emitted yet or removed (writer.py)."""
+    return np.all(np.isfinite(positions), axis=1)
+
+
 def open_run(path) -> Run:
     """Open a trajectory file. Raises InputFileError naming what is wrong: missing, not HDF5, not a run, empty."""
     path = Path(path)

@@ -20,7 +20,7 @@ from voxelizer.fileformat import write_atomic
 
 from . import meshfile
 from .export import output_paths
-from .runfile import Run, open_run, select_frames
+from .runfile import Run, live_rows, open_run, select_frames
 
 ISO_THRESHOLD = 0.6  # splashsurf's default level of the colour field (1 inside, 0 outside)
 CELL_PER_RADIUS = 0.5  # splashsurf's recommended cube size, in particle radii
@@ -74,7 +74,7 @@ def reconstruct(positions: np.ndarray, velocities: np.ndarray, p: SurfaceParams,
     positions (a diverged run) are left out."""
     import pysplashsurf  # imported here: the other commands do not need it loaded
 
-    keep = np.all(np.isfinite(positions), axis=1)
+    keep = live_rows(positions)
     points = np.ascontiguousarray(positions[keep], np.float64)
     if len(points) == 0:
         return np.zeros((0, 3)), np.zeros((0, 3), np.int64), {}
@@ -122,7 +122,7 @@ def surface(path, output, *, frame=None, frames=None, fmt=None, on_frame=None, *
                                         f"voxsph {run.name} frame {index} t = {run.times[index]:.6g} s surface"))
             done.append(target)
             rows.append({"frame": index, "time": float(run.times[index]), "file": str(target),
-                         "particles": int(np.all(np.isfinite(data["position"]), axis=1).sum()),
+                         "particles": int(live_rows(data["position"]).sum()),
                          "vertices": len(vertices), "triangles": len(triangles), "seconds": round(seconds, 3)})
             if on_frame:
                 on_frame(index, count, len(indices))

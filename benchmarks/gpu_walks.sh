@@ -3,7 +3,7 @@
 # same card, same call, measured by the same scripts; then the leftovers of issues 16 and 15 (gpu_resume.sh's list).
 #
 # Staging, from the project root:
-#   ../shared/gpu/make-parts pytest pluggy iniconfig networkx
+#   ../shared/gpu/make-parts pytest pluggy iniconfig networkx   (it empties .gpu: make .gpu/old after it)
 #   rm -rf .gpu/old && mkdir -p .gpu/old && git archive ab08b2c simulator voxelizer cli benchmarks scenes | tar x -C .gpu/old
 #   rm -rf .gpu/old/benchmarks/results .gpu/old/benchmarks/charts
 #   run, carry [".gpu/a"]:               mkdir -p ~/gpu-stage && cp .gpu/a/part00 ~/gpu-stage/

@@ -1,6 +1,9 @@
 """Scenes users write themselves (benchmarks/scenes/, kept out of the tuning loop), scored as issue 15 asks: the
 fastest particle against the free-fall speed, particles rising over a spacing above the highest start, the energy
 budget's largest gain, the elastic energy the start stores, and the max speed after 0.1 s against 0.05 √(gH).
+Scenes with emitters (the *_tap scenes) start on their nozzles: the nozzle's top and speed count as a start; the
+particles risen over their start's energy height (height + v²/2g) are counted too, since a jet's splash may climb
+above its nozzle on its own energy.
 
     python benchmarks/start_blast.py --device cpu                        # every scene in benchmarks/scenes
     python benchmarks/start_blast.py --device cpu --seeding block        # the seeding before the grid's lattice
@@ -70,11 +73,12 @@ def main():
             row = dict(score(Path(tmp) / f"{scene.stem}.h5", summary), scene=scene.stem, seeding=args.seeding,
                        overrides=overrides, collision=args.collision)
             rows.append(row)
-            late = row["max_speed_after_0.1s"]
+            late, bound = row["max_speed_after_0.1s"], row["still_bound_0.05_sqrt_gH"]
             print(f"{scene.stem:<16} {args.seeding:<5} n={row['particles']:>6,}  max {row['max_speed']:.2f} m/s = "
-                  f"{row['speed_over_free_fall']:.2f} × free fall, risen {row['risen']}, energy gain "
+                  f"{row['speed_over_free_fall']:.2f} × free fall, risen {row['risen']} ({row['risen_over_head']} over the "
+                  f"start's height + v²/2g), energy gain "
                   f"{100 * row['energy_gain']:+.2f}%, start's elastic {100 * row['elastic_at_start_over_potential']:.2f}%"
-                  f" of its potential, after 0.1 s {late:.3f} m/s (0.05 √(gH) = {row['still_bound_0.05_sqrt_gH']:.3f})",
+                  f" of its potential, after 0.1 s {late:.3f} m/s" + (f" (0.05 √(gH) = {bound:.3f})" if bound else ""),
                   flush=True)
     dev = wp.get_device(device)
     report = {"device": device, "card": dev.name, "warp": wp.__version__, "date": time.strftime("%Y-%m-%d"),

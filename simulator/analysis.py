@@ -82,10 +82,28 @@ def density_noise(positions: np.ndarray, densities: np.ndarray, h: float, rest_d
     return float(np.sqrt(np.mean(np.square(jumps)))) if jumps else 0.0
 
 
-def risen(positions: np.ndarray, spacing: float, up: int = 1) -> int:
-    """Particles that rise more than a spacing above the highest start at some frame (issue 15's spray count)."""
-    top = positions[0][:, up].max()
-    return int((positions[:, :, up] > top + spacing).any(axis=0).sum())
+def risen(positions: np.ndarray, spacing: float, up: int = 1, top: float | None = None) -> int:
+    """Particles that rise more than a spacing above the highest start (`top`, default the first frame's) at some
+    frame (issue 15's spray count). Absent particles' NaN rows (runs with emitters or sinks) never count."""
+    top = np.nanmax(positions[0][:, up]) if top is None else top
+    with np.errstate(invalid="ignore"):
+        return int((positions[:, :, up] > top + spacing).any(axis=0).sum())
+
+
+def emitted_starts(scene_text: str, spacing: float, up: int = 1) -> tuple:
+    """(highest point, fastest speed) of the nozzles a run's scene declares, (-inf, 0) without emitters: an emitted
+    particle starts on its nozzle's lattice with its speed, so both count as a start (spray_scores)."""
+    import tomllib
+
+    from voxelizer.scene import emitters_from
+
+    from .emitters import nozzle_points
+
+    emitters = emitters_from(tomllib.loads(scene_text), "the run's scene")
+    tops = [float(nozzle_points(e, spacing)[:, up].max()) for e in emitters]
+    speeds = [e.speed if e.speed is not None else e.rate / (len(nozzle_points(e, spacing)) * spacing**2)
+              for e in emitters]
+    return max(tops, default=-np.inf), max(speeds, default=0.0)
 
 
 def spray_scores(path, up: int = 1) -> dict:
@@ -99,13 +117,26 @@ def spray_scores(path, up: int = 1) -> dict:
         t = f["particles/fluid/position/time"][:]
         spacing = json.loads(f["parameters"].attrs["parameters"])["spacing"]
         energy = {k: f[f"observables/energy_{k}/value"][:] for k in ("potential", "elastic", "change")}
-    top, low = x[0][:, up].max(), x[:, :, up].min()
-    free_fall = float(np.sqrt(2 * 9.81 * (top - low) + float(np.linalg.norm(v[0], axis=1).max()) ** 2))
-    speed = np.linalg.norm(v, axis=2).max(axis=1)
+        nozzle_top, nozzle_speed = emitted_starts(f["parameters"].attrs.get("scene_text", ""), spacing, up)
+    with np.errstate(invalid="ignore"):  # absent particles' NaN rows (writer.py) are left out by the nan-reductions
+        seeded = np.isfinite(x[0]).all(axis=1)
+        first_top = float(x[0][seeded, up].max()) if seeded.any() else -np.inf
+        top, low = max(first_top, nozzle_top), float(np.nanmin(x[:, :, up]))
+        start_speed = max(float(np.linalg.norm(v[0][seeded], axis=1).max(initial=0.0)), nozzle_speed)
+        speed = np.nan_to_num(np.linalg.norm(v, axis=2), nan=0.0).max(axis=1)  # an empty frame's is 0
+    free_fall = float(np.sqrt(2 * 9.81 * (top - low) + start_speed**2))
+    # the highest a particle could rise on its own start's energy: its height plus v² / 2g (a jet's splash may climb
+    # above its nozzle; a block dropped from rest has head = top)
+    head = max(float((x[0][seeded, up] + np.sum(v[0][seeded] ** 2, axis=1) / (2 * GRAVITY)).max(initial=-np.inf)),
+               nozzle_top + nozzle_speed**2 / (2 * GRAVITY))
     late = speed[t >= 0.1]
+    # still water's bound needs the depth of the first frame's water; a run that starts empty has none
+    depth = top - float(x[0][seeded, up].min()) + spacing if seeded.any() else None
+    potential0 = energy["potential"][0]
     return {"max_speed": float(speed.max()), "free_fall_speed": free_fall,
-            "speed_over_free_fall": float(speed.max() / free_fall), "risen": risen(x, spacing, up),
+            "speed_over_free_fall": float(speed.max() / free_fall), "risen": risen(x, spacing, up, top),
+            "risen_over_head": risen(x, spacing, up, head),
             "energy_gain": float(energy["change"].max()), "energy_change_final": float(energy["change"][-1]),
-            "elastic_at_start_over_potential": float(energy["elastic"][0] / energy["potential"][0]),
+            "elastic_at_start_over_potential": float(energy["elastic"][0] / potential0) if potential0 else 0.0,
             "max_speed_after_0.1s": float(late.max()) if len(late) else None,
-            "still_bound_0.05_sqrt_gH": 0.05 * float(np.sqrt(9.81 * (top - x[0][:, up].min() + spacing)))}
+            "still_bound_0.05_sqrt_gH": 0.05 * float(np.sqrt(GRAVITY * depth)) if depth is not None else None}

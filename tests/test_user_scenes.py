@@ -63,3 +63,13 @@ def test_a_pour_through_a_funnel_onto_the_bunny_stays_within_free_fall(scored):
     s = scored("funnel_bunny_pour")
     assert s["over_free_fall"] < 1.5 and s["risen"] == 0, (f"max speed {s['over_free_fall']:.2f}× free fall, "
                                                             f"{s['risen']} risen")
+
+
+@pytest.mark.parametrize("name", ["glass_tap_pour", "dragon_tap"])
+def test_a_tap_poured_into_the_glass_or_onto_the_dragon_stays_within_free_fall(scored, name):
+    # the same water and meshes as glass_pour and dragon_pour, let in by a round nozzle (issue 19) in place of a
+    # flat-bottomed block: measured 1.07× and 0.95× free fall, 0 risen (the dropped block into the glass: 1.83×, 32)
+    s = scored(name)
+    assert s["over_free_fall"] < 1.5, f"{name}: max speed {s['over_free_fall']:.2f}× the free-fall speed"
+    assert s["risen"] == 0, f"{name}: {s['risen']} particles rose over a spacing above the nozzle"
+    assert s["energy_gain"] < 0.01, f"{name}: energy gained {100 * s['energy_gain']:.2f}%"

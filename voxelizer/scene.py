@@ -358,14 +358,19 @@ def scene_from_dict(raw: dict, path, text: str | None = None) -> Scene:
         particle_spacing=float(scene["particle_spacing"]),
         voxel_size=scene["voxel_size"], domain=(tuple(domain["min"]), tuple(domain["max"])) if domain else None,
         objects=tuple(objects), fluid=tuple(blocks),
-        emitters=tuple(flows.emitter_from(_section(e, "emitter", f"{where}: emitter {n + 1}"), n, where)
-                       for n, e in enumerate(raw.get("emitter", []))),
+        emitters=emitters_from(raw, where),
         sinks=tuple(flows.sink_from(_section(e, "sink", f"{where}: sink {n + 1}"), n, where)
                     for n, e in enumerate(raw.get("sink", []))),
         physics=physics, time=_section(raw.get("time", {}), "time", where),
         output=_section(raw.get("output", {}), "output", where),
         **observations_from_dict(raw, where),
     )
+
+
+def emitters_from(raw: dict, where: str) -> tuple:
+    """The [[emitter]] sections of parsed scene TOML, validated (also what a run file's stored scene declares)."""
+    return tuple(flows.emitter_from(_section(e, "emitter", f"{where}: emitter {n + 1}"), n, where)
+                 for n, e in enumerate(raw.get("emitter", [])))
 
 
 #: the name of the domain's walls among the objects that feel forces (simulator/observe.py)

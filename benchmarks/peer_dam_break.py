@@ -34,7 +34,7 @@ import validate  # noqa: E402  (benchmarks/validate.py: puts the repository on s
 from common import ROOT  # noqa: E402
 
 import pysplishsplash as sph  # noqa: E402
-import voxelizer  # noqa: E402
+import foundation  # noqa: E402
 import warp as wp  # noqa: E402
 
 from simulator import analysis  # noqa: E402
@@ -150,7 +150,7 @@ def main():
     warnings.simplefilter("ignore")
     rows = []
     report = {"card": "2-core CPU", "host": "2-core CPU", "cpu": platform.processor() or platform.machine(),
-              "date": time.strftime("%Y-%m-%d"), "splishsplash": sph_version(), "voxsph": voxelizer.__version__,
+              "date": time.strftime("%Y-%m-%d"), "splishsplash": sph_version(), "voxsph": foundation.__version__,
               "warp": wp.__version__, "python": platform.python_version(), "numpy": np.__version__,
               "setup": {"tank": TANK, "column": COLUMN, "end_s": END, "frame_rate_hz": RATE, "a": A,
                         "sound_speed_voxsph_wcsph": C0, "splishsplash_wall_gap_r": WALL_GAP, "wcsph_cfl_h": WCSPH_CFL,

@@ -11,8 +11,8 @@ import warnings
 
 import click
 
-from voxelizer import quiet_warp  # noqa: F401  (re-exported for the command groups)
-from voxelizer.errors import EXIT_CODES, InputFileError, OptionError, ResourceError, VoxsphError
+from foundation import quiet_warp  # noqa: F401  (re-exported for the command groups)
+from foundation.errors import EXIT_CODES, InputFileError, OptionError, ResourceError, VoxsphError
 
 
 class PositiveNumber(click.ParamType):

@@ -253,8 +253,8 @@ def _list_cases(sweep, output, as_json) -> None:
 def render_command(run_path, output, frame, frame_range, quantity, view, size, fps, cache_dir, surface, as_json):
     """Draw frames of RUN.h5: particles coloured by speed or density error, over the scene's boundary (from the
     run's voxel file; without it, the domain box and a note). Offscreen: no display needed."""
+    from foundation import picture
     from simulator.render import render
-    from voxelizer import picture
 
     with user_errors():
         summary = render(run_path, output, frame=frame, frames=frame_range, quantity=quantity, view=view,
@@ -296,7 +296,7 @@ def export_command(run_path, output, frame, frame_range, fmt, obstacles, voxels,
     from simulator.export import export
     from simulator.obstacles import export_obstacles
 
-    from voxelizer.errors import OptionError
+    from foundation.errors import OptionError
 
     summary = {}
     frames_too = not (obstacles or voxels) or frame is not None or frame_range is not None
@@ -393,8 +393,9 @@ def surface_command(run_path, output, frame, frame_range, fmt, particle_radius, 
 def probes_command(run_path, probes_path, csv_path, plot_path, size, device, cache_dir, as_json):
     """Print the probes, gauges and forces of RUN.h5 (min, max and its time, mean, last value per series);
     export them as CSV or plot them. With --scene, evaluate probes afterwards on the stored frames."""
+    from foundation import picture
+    from foundation.files import write_atomic
     from simulator import probes
-    from voxelizer import fileformat, picture
 
     with user_errors():
         check_device(device)
@@ -412,7 +413,7 @@ def probes_command(run_path, probes_path, csv_path, plot_path, size, device, cac
                                    "frames with --scene PROBES.toml")
         rows = probes.summarise(series)
         if csv_path is not None:
-            fileformat.write_atomic(csv_path, probes.to_csv(series).encode())
+            write_atomic(csv_path, probes.to_csv(series).encode())
         if plot_path is not None:
             picture.write_images(plot_path, [picture.pixels(probes.plot(series, pixels))])
     if as_json:

@@ -148,7 +148,8 @@ def info_command(path, as_json):
 def show_command(path, output, mesh, axis, slice_at, size, as_json):
     """Draw FILE.vox into one PNG: solid voxels projected along x, y and z, a slice (boundary, interior, free and
     enclosed free voxels), the enclosed free regions (cavities only the refinement finds), and the counts."""
-    from voxelizer import picture, show
+    from foundation import picture
+    from voxelizer import show
 
     with user_errors():
         summary = show.show(path, output or Path(f"{path.stem}.png"), mesh=mesh, axis=axis, slice_at=slice_at,

@@ -28,9 +28,9 @@ import warnings
 from collections.abc import Callable
 from pathlib import Path
 
-from voxelizer import __version__, cache, quiet_warp
-from voxelizer.errors import OptionError, VoxsphError
-from voxelizer.fileformat import write_atomic
+from foundation import __version__, quiet_warp
+from foundation.errors import OptionError, VoxsphError
+from foundation.files import file_lock, write_atomic
 
 from . import pool, statistics, summary
 from .sweep import Sweep
@@ -101,7 +101,7 @@ def run_case(case, output: Path, *, device=None, cache_directory=None, retry_fai
     """
     output = Path(output)
     folder = output / case.case_id
-    with cache.build_lock(output / LOCKS, case.case_id):
+    with file_lock(output / LOCKS, case.case_id):
         record = read_marker(folder)
         if finished(record, retry_failed):
             updated = with_statistics(record, folder, wanted)
@@ -123,7 +123,7 @@ def _refreshed(case, output: Path, record: dict, wanted) -> dict:
     another process rewrote meanwhile is not overwritten with an older one."""
     if not _stale(record, wanted):
         return record
-    with cache.build_lock(output / LOCKS, case.case_id):
+    with file_lock(output / LOCKS, case.case_id):
         current = read_marker(output / case.case_id) or record
         updated = with_statistics(current, output / case.case_id, wanted)
         if updated is not current:
@@ -291,7 +291,7 @@ def _dispatch(client, pending, output, device, options, ended) -> None:
 
 def _record_lost(case, output: Path, exc: BaseException) -> dict:
     """Mark a case whose workers died as failed, unless a worker still finished it meanwhile."""
-    with cache.build_lock(output / LOCKS, case.case_id):
+    with file_lock(output / LOCKS, case.case_id):
         record = read_marker(output / case.case_id)
         if record is not None:
             return dict(record, reused=False)

@@ -15,7 +15,7 @@ import math
 
 import numpy as np
 
-from voxelizer.errors import SceneError
+from foundation.errors import SceneError
 from voxelizer.flows import Emitter
 
 

@@ -13,8 +13,8 @@ from pathlib import Path
 
 import numpy as np
 
-from voxelizer.errors import OptionError
-from voxelizer.fileformat import write_atomic
+from foundation.errors import OptionError
+from foundation.files import write_atomic
 
 from .runfile import live_rows, open_run, select_frames
 

@@ -15,7 +15,7 @@ import math
 
 import numpy as np
 
-from voxelizer.errors import SceneError
+from foundation.errors import SceneError
 
 from .emitters import Nozzle, capacity, resolve
 from .particles import where_free

@@ -19,7 +19,7 @@ import math
 import numpy as np
 import warp as wp
 
-from voxelizer.errors import SceneError
+from foundation.errors import SceneError
 from voxelizer.scene import DOMAIN_NAME
 
 from . import observe_kernels as ok

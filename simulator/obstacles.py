@@ -13,8 +13,8 @@ from __future__ import annotations
 import numpy as np
 
 from voxelizer import geometry
-from voxelizer.errors import GeometryError, InputFileError, OptionError, RunFileError, SceneError
-from voxelizer.fileformat import write_atomic
+from foundation.errors import GeometryError, InputFileError, OptionError, RunFileError, SceneError
+from foundation.files import write_atomic
 from voxelizer.scene import Scene, scene_from_dict
 
 from . import meshfile

@@ -14,7 +14,7 @@ import logging
 import os
 from pathlib import Path
 
-from voxelizer.errors import VoxsphError
+from foundation.errors import VoxsphError
 
 
 class PoolError(VoxsphError):

@@ -15,8 +15,9 @@ import tomllib
 import h5py
 import numpy as np
 
-from voxelizer import fileformat, picture
-from voxelizer.errors import InputFileError
+from foundation import picture
+from voxelizer import fileformat
+from foundation.errors import InputFileError
 from voxelizer.scene import load_observations, object_names
 
 from . import observe, runfile, statistics

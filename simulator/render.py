@@ -16,8 +16,8 @@ import numpy as np
 from matplotlib.cm import ScalarMappable
 from matplotlib.colors import Normalize
 
-from voxelizer import picture
-from voxelizer.errors import OptionError
+from foundation import picture
+from foundation.errors import OptionError
 
 from .params import pressure
 from .runfile import domain_box, find_voxel_file, live_rows, open_run, select_frames

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from voxelizer.errors import RunFileError
+from foundation.errors import RunFileError
 
 from .obstacles import run_obstacles, voxel_surface
 from .surface import reconstruct, surface_params

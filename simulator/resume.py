@@ -19,7 +19,7 @@ from pathlib import Path
 import h5py
 import numpy as np
 
-from voxelizer.errors import InputFileError, OptionError
+from foundation.errors import InputFileError, OptionError
 
 from .runfile import live_rows, open_run, whole_frames
 from .writer import FLOW_OBSERVABLES, OBSERVABLES

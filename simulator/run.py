@@ -14,9 +14,10 @@ from typing import Callable
 import numpy as np
 import warp as wp
 
+import foundation
 import voxelizer
 from voxelizer import fileformat, pipeline
-from voxelizer.errors import OptionError, ResourceError, SceneError, SimulationError
+from foundation.errors import OptionError, ResourceError, SceneError, SimulationError
 from voxelizer.scene import Scene, load_scene
 
 from . import observe
@@ -119,9 +120,9 @@ def prepare(scene_path, *, device=None, neighbors="sorted", collision="swept", c
 
 def check_particle_memory(count: int, device) -> None:
     """Refuse (ResourceError, with the estimate) a scene whose fluid blocks seed more particles than memory holds."""
-    from voxelizer.methods import _available_host_memory
+    from foundation import available_host_memory
 
-    places = [(PARTICLE_HOST_BYTES, _available_host_memory(), "this machine's free memory")]
+    places = [(PARTICLE_HOST_BYTES, available_host_memory(), "this machine's free memory")]
     dev = wp.get_device(device)
     if dev.is_cuda:
         places.append((PARTICLE_DEVICE_BYTES, dev.free_memory, f"{dev.name} ({dev.alias})"))
@@ -209,7 +210,7 @@ def _run_scene(scene, out: Path, end_time, device, neighbors, collision, cache_d
     attributes = {
         "scene_text": scene.text, "scene_path": str(scene.path), "parameters": params.as_dict(),
         "vox_key": outcome.key, "vox_path": str(outcome.path), "vox_from_cache": outcome.cache_hit,
-        "tool_version": voxelizer.__version__, "warp_version": wp.__version__, "device": dev.name,
+        "tool_version": foundation.__version__, "warp_version": wp.__version__, "device": dev.name,
         "neighbors": neighbors, "collision": collision, "dt": dt, "substeps_per_frame": substeps,
         "removed_particles": removed,
     }

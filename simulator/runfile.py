@@ -17,7 +17,7 @@ import numpy as np
 
 import voxelizer
 from voxelizer import cache
-from voxelizer.errors import InputFileError, OptionError, RunFileError, VoxFileError
+from foundation.errors import InputFileError, OptionError, RunFileError, VoxFileError
 
 POSITION = "particles/fluid/position"
 #: the per-particle series every run holds: name → the shape of one particle's value

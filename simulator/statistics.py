@@ -19,7 +19,7 @@ from pathlib import Path
 import h5py
 import numpy as np
 
-from voxelizer.errors import OptionError
+from foundation.errors import OptionError
 
 from .writer import OBSERVABLES as DIAGNOSTICS
 

@@ -12,7 +12,7 @@ import io
 import json
 from pathlib import Path
 
-from voxelizer.fileformat import write_atomic
+from foundation.files import write_atomic
 
 CSV_NAME = "summary.csv"
 JSON_NAME = "summary.json"

@@ -15,8 +15,8 @@ import time
 
 import numpy as np
 
-from voxelizer.errors import OptionError, RunFileError
-from voxelizer.fileformat import write_atomic
+from foundation.errors import OptionError, RunFileError
+from foundation.files import write_atomic
 
 from . import meshfile
 from .export import output_paths

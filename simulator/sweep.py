@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from voxelizer.errors import InputFileError, SceneError
+from foundation.errors import InputFileError, SceneError
 from voxelizer.scene import Scene, load_scene, override_keys, read_toml
 
 from . import statistics, summary

@@ -32,7 +32,7 @@ from xml.sax.saxutils import quoteattr
 import h5py
 import numpy as np
 
-from voxelizer.errors import OptionError, ResourceError
+from foundation.errors import OptionError, ResourceError
 
 #: bytes a frame takes per particle before compression (position, velocity: 12; density, pressure, order: 4)
 FRAME_BYTES_PER_PARTICLE = 36

@@ -10,7 +10,7 @@ from conftest import SCENES
 from simulator.analysis import density_noise
 from simulator.params import DIFFUSION_FACTOR, derive
 from simulator.run import run_scene
-from voxelizer.errors import SceneError
+from foundation.errors import SceneError
 from voxelizer.scene import load_scene
 
 

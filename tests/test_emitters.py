@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from simulator.emitters import capacity, nozzle_points, resolve
-from voxelizer.errors import SceneError
+from foundation.errors import SceneError
 from voxelizer.flows import Emitter
 from voxelizer.scene import scene_from_dict
 

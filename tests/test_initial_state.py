@@ -7,7 +7,7 @@ import pytest
 from conftest import SCENES
 
 from simulator.run import prepare, run_scene
-from voxelizer.errors import SceneError
+from foundation.errors import SceneError
 from voxelizer.scene import load_scene
 
 

@@ -15,7 +15,7 @@ from cli.simulate import main
 from simulator import observe
 from simulator.params import lattice_mass
 from simulator.run import prepare, run_scene
-from voxelizer.errors import SceneError
+from foundation.errors import SceneError
 from voxelizer.scene import Probe
 
 SPACING = 0.02

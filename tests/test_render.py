@@ -183,7 +183,7 @@ def test_default_output_is_a_picture_here(run_file, tmp_path, monkeypatch):
 
 
 def test_mp4_when_imageio_ffmpeg_is_there_else_a_clear_error(run_file, tmp_path, monkeypatch):
-    from voxelizer import picture
+    from foundation import picture
 
     out = tmp_path / "movie.mp4"
     if picture.mp4_available():

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from simulator.run import prepare
-from voxelizer.errors import SceneError
+from foundation.errors import SceneError
 from voxelizer.scene import load_scene
 
 SCENE = """[scene]

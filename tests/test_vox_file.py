@@ -12,8 +12,9 @@ import pytest
 import zstandard
 
 import voxelizer
+from foundation import files
+from foundation.errors import InputFileError, VoxFileError
 from voxelizer import fileformat
-from voxelizer.errors import InputFileError, VoxFileError
 from voxelizer.grid import GridSpec, VoxelGrid
 
 FORMAT1_FILE = Path(__file__).parent / "data" / "vox" / "format1.vox"  # written by the format-1 writer (SOURCES.md)
@@ -93,7 +94,7 @@ def test_save_leaves_no_partial_file_on_failure(tmp_path, monkeypatch):
     def broken_replace(src, dst):
         raise OSError("disk full")
 
-    monkeypatch.setattr(fileformat.os, "replace", broken_replace)
+    monkeypatch.setattr(files.os, "replace", broken_replace)
     with pytest.raises(OSError):
         voxelizer.save(random_grid(), target)
     assert list(tmp_path.iterdir()) == []
@@ -105,8 +106,8 @@ def test_atomic_writes_get_the_mode_a_plain_open_would(tmp_path, monkeypatch):
     import stat
 
     for umask, mode in ((0o022, 0o644), (0o027, 0o640)):
-        monkeypatch.setattr(fileformat, "_UMASK", umask)
-        fileformat.write_atomic(tmp_path / f"{umask:o}.bin", b"x")
+        monkeypatch.setattr(files, "_UMASK", umask)
+        files.write_atomic(tmp_path / f"{umask:o}.bin", b"x")
         assert stat.S_IMODE((tmp_path / f"{umask:o}.bin").stat().st_mode) == mode
 
 

@@ -157,7 +157,7 @@ def test_nothing_to_take_a_label_from_leaves_orphans_at_0():
 
 
 def test_more_parts_than_labels_is_a_scene_error(tmp_path):
-    from voxelizer.errors import SceneError
+    from foundation.errors import SceneError
 
     part = box_part(tmp_path, (0.1,) * 3, (0.4,) * 3, "a")
     with pytest.raises(SceneError, match="at most 255"):

@@ -182,13 +182,13 @@ def test_a_device_this_machine_lacks_is_one_line_and_exit_2(tmp_path, device):
 def test_a_grid_over_the_31_bit_index_limit_is_refused_with_the_voxel_size_that_fits(monkeypatch):
     """Issue 16: a grid over 2³¹ voxels that fits in memory crashed inside Warp ("Array shapes must not exceed the
     maximum representable value of a signed 32-bit integer"); now exit 5's error, before anything is allocated."""
-    from voxelizer.errors import ResourceError
+    from foundation.errors import ResourceError
     from voxelizer.grid import GridSpec
     from voxelizer.methods import MAX_ARRAY_ELEMENTS, check_memory
 
     from voxelizer import methods
 
-    monkeypatch.setattr(methods, "_available_host_memory", lambda: 2**50)  # memory is not what this checks
+    monkeypatch.setattr(methods, "available_host_memory", lambda: 2**50)  # memory is not what this checks
     spec = GridSpec((1300, 1300, 1300), (0.0, 0.0, 0.0), 0.001)  # 2.197e9 voxels
     with pytest.raises(ResourceError, match=r"more than the 2,147,483,647 one Warp array can index; use a voxel "
                                             r"size of at least 0.00101\d* m") as caught:

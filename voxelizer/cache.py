@@ -6,10 +6,10 @@ Location, first that is set: the `cache_dir` argument (`--cache-dir`), $VOXSPH_C
 
 from __future__ import annotations
 
-import contextlib
-import fcntl
 import os
 from pathlib import Path
+
+from foundation.files import file_lock
 
 ENV_VAR = "VOXSPH_CACHE"
 
@@ -27,14 +27,6 @@ def cached_path(directory: Path, key: str) -> Path:
     return Path(directory) / f"{key}.vox"
 
 
-@contextlib.contextmanager
 def build_lock(directory: Path, key: str):
     """Exclusive lock per key: a second process voxelizing the same scene waits, then finds the file."""
-    directory = Path(directory)
-    directory.mkdir(parents=True, exist_ok=True)
-    with open(directory / f"{key}.lock", "a+") as handle:
-        fcntl.flock(handle, fcntl.LOCK_EX)
-        try:
-            yield
-        finally:
-            fcntl.flock(handle, fcntl.LOCK_UN)
+    return file_lock(directory, key)

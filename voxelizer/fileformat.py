@@ -13,15 +13,14 @@ from __future__ import annotations
 
 import hashlib
 import json
-import os
 import struct
-import tempfile
 from pathlib import Path
 
 import numpy as np
 import zstandard
 
-from .errors import InputFileError, VoxFileError
+from foundation.errors import InputFileError, VoxFileError
+from foundation.files import write_atomic
 from .grid import FLOAT32_STEPS, GridSpec, VoxelGrid, grid_reach
 
 MAGIC = b"VOXSPH\x1a\n"
@@ -267,34 +266,3 @@ def read_header(path) -> dict:
     data = _read(path)
     version = _verify(data, str(path))
     return dict(checked_header(data, str(path), version), format_version=version)
-
-
-def _umask() -> int:
-    umask = os.umask(0)  # the only way to read it is to set it: once, at import, before any thread writes files
-    os.umask(umask)
-    return umask
-
-
-_UMASK = _umask()
-
-
-def default_file_mode() -> int:
-    """The mode a plain open() would give a new file (0o666 less the umask, as at import): mkstemp's 0o600 would
-    hide results from the user's group and from other accounts reading a shared cache."""
-    return 0o666 & ~_UMASK
-
-
-def write_atomic(path: Path, data: bytes) -> None:
-    """Write to a temporary file beside `path`, then rename: no partial file ever carries the final name."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as handle:
-            os.fchmod(handle.fileno(), default_file_mode())
-            handle.write(data)
-            handle.flush()
-            os.fsync(handle.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise

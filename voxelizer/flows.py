@@ -14,7 +14,7 @@ import dataclasses
 
 import numpy as np
 
-from .errors import SceneError
+from foundation.errors import SceneError
 
 FACES = ("x-", "x+", "y-", "y+", "z-", "z+")
 

@@ -12,7 +12,7 @@ import manifold3d
 import numpy as np
 import trimesh
 
-from .errors import GeometryError, InputFileError
+from foundation.errors import GeometryError, InputFileError
 
 
 @dataclasses.dataclass(frozen=True)

@@ -10,7 +10,7 @@ import math
 
 import numpy as np
 
-from .errors import GeometryError
+from foundation.errors import GeometryError
 
 #: Empty voxels kept on every side of the geometry, so each column starts and ends outside the object.
 DEFAULT_MARGIN_VOXELS = 1

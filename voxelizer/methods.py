@@ -16,7 +16,8 @@ import numpy as np
 import warp as wp
 
 from . import kernels
-from .errors import ResourceError
+from foundation import available_host_memory
+from foundation.errors import ResourceError
 from .geometry import Soup
 from .grid import GridSpec
 
@@ -61,7 +62,7 @@ def check_memory(spec: GridSpec, device: str) -> None:
     if dev.is_cuda:
         have, where = dev.free_memory, f"{dev.name} ({dev.alias})"
     else:
-        have, where = _available_host_memory(), "this machine's free memory"
+        have, where = available_host_memory(), "this machine's free memory"
     if need > 0.8 * have:
         raise ResourceError(f"a {spec.shape[0]}×{spec.shape[1]}×{spec.shape[2]} grid needs about {need / 2**30:.2f} GiB, "
                             f"more than 80% of {where} ({have / 2**30:.2f} GiB free); use a coarser resolution "
@@ -72,18 +73,6 @@ def check_memory(spec: GridSpec, device: str) -> None:
         raise ResourceError(f"a {spec.shape[0]}×{spec.shape[1]}×{spec.shape[2]} grid has {spec.count:,} voxels, more "
                             f"than the {MAX_ARRAY_ELEMENTS:,} one Warp array can index; use a voxel size of at "
                             f"least {fits:.4g} m (now {spec.voxel_size:.4g} m), or a coarser resolution")
-
-
-def _available_host_memory() -> int:
-    try:
-        with open("/proc/meminfo") as handle:
-            for line in handle:
-                if line.startswith("MemAvailable:"):
-                    return int(line.split()[1]) * 1024
-    except OSError:
-        pass
-    import os
-    return os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_AVPHYS_PAGES")
 
 
 class _Stages:

@@ -19,8 +19,11 @@ import numpy as np
 import trimesh
 import warp as wp
 
-from . import __version__, cache, fileformat, geometry, labelling, methods
-from .errors import InputFileError, SceneError, VoxFileError
+from foundation import __version__
+from foundation.files import write_atomic
+
+from . import cache, fileformat, geometry, labelling, methods
+from foundation.errors import InputFileError, SceneError, VoxFileError
 from .grid import DEFAULT_MARGIN_VOXELS, GridSpec, VoxelGrid, fit_grid
 from .scene import Scene
 
@@ -176,7 +179,7 @@ def voxelize(request: Request, *, cache_directory=None, output=None, device=None
         on_stage("writing")
         write_start = time.perf_counter()
         meta["scene_key"] = key
-        fileformat.write_atomic(target, fileformat.encode_packed(spec, meta, packed))
+        write_atomic(target, fileformat.encode_packed(spec, meta, packed))
         times["compress_write"] = time.perf_counter() - write_start
         if use_cache:
             _copy_out(target, output)
@@ -203,7 +206,7 @@ def _warn_about_gaps(summary: dict) -> None:
 
 def _copy_out(source: Path, output) -> None:
     if output is not None and Path(output).resolve() != Path(source).resolve():
-        fileformat.write_atomic(Path(output), Path(source).read_bytes())
+        write_atomic(Path(output), Path(source).read_bytes())
 
 
 def _summary(header: dict, path: Path, key: str, hit: bool, times: dict) -> dict:

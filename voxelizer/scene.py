@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from . import flows
-from .errors import InputFileError, SceneError
+from foundation.errors import InputFileError, SceneError
 
 FLUID_SIDES = ("outside", "inside")
 #: points of one [[probe]]: each is a thread of the sampling kernel and a column of its HDF5 dataset

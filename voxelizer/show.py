@@ -13,8 +13,10 @@ import numpy as np
 from matplotlib.colors import ListedColormap
 from matplotlib.patches import Patch
 
-from . import fileformat, picture
-from .errors import OptionError
+from foundation import picture
+
+from . import fileformat
+from foundation.errors import OptionError
 from .grid import VoxelGrid
 
 DEFAULT_SIZE = (1500, 900)

@@ -19,7 +19,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from .errors import OptionError
-from .fileformat import default_file_mode
+from .files import default_file_mode
 
 DPI = 100
 MIN_SIDE, MAX_SIDE = 64, 8192  # below 64 px no panel is legible; above 8192 Agg needs gigabytes

@@ -39,7 +39,7 @@ import h5py  # noqa: E402
 import warp as wp  # noqa: E402
 
 from simulator.run import run_scene  # noqa: E402
-from voxelizer.scene import load_scene  # noqa: E402
+from simulator.config import load_scene  # noqa: E402
 
 SCENE = ROOT / "benchmarks/scenes/tuning/floor_drop.toml"
 G = 9.81

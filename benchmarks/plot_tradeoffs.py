@@ -18,7 +18,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 ROOT = Path(__file__).resolve().parent
 RESULTS, CHARTS = ROOT / "results", ROOT / "charts"
 sys.path.insert(0, str(ROOT.parent))
-from voxelizer.scene import SCHEMA  # noqa: E402  (the defaults the charts mark)
+from simulator.config import SCHEMA  # noqa: E402  (the defaults the charts mark)
 from simulator.params import SOUND_SPEED_FACTOR  # noqa: E402
 
 

@@ -25,7 +25,7 @@ import warp as wp  # noqa: E402
 
 from simulate_bench import scaled_scene  # noqa: E402
 from simulator.run import prepare  # noqa: E402
-from voxelizer.scene import to_toml  # noqa: E402
+from foundation.tables import to_toml  # noqa: E402
 
 #: every remedy off, then each alone (the defaults as the scene format sets them are one of these)
 VARIANTS = "none;density_diffusion=0.1;shifting=2"

@@ -24,7 +24,7 @@ from common import ROOT  # noqa: E402  (puts the repository on sys.path, quiets 
 import warp as wp  # noqa: E402
 
 from simulator.run import run_scene  # noqa: E402
-from voxelizer.scene import load_scene  # noqa: E402
+from simulator.config import load_scene  # noqa: E402
 
 
 def last_positions(path: Path) -> np.ndarray:

@@ -29,7 +29,7 @@ import warp as wp  # noqa: E402
 from simulator import analysis, particles  # noqa: E402
 from simulator.run import run_scene  # noqa: E402
 from foundation.errors import SimulationError  # noqa: E402
-from voxelizer.scene import load_scene  # noqa: E402
+from simulator.config import load_scene  # noqa: E402
 
 SCENES = ROOT / "benchmarks/scenes"
 

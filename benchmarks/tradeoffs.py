@@ -32,7 +32,7 @@ import warp as wp  # noqa: E402
 
 import validate  # noqa: E402
 from foundation.errors import SimulationError  # noqa: E402
-from voxelizer.scene import SCHEMA  # noqa: E402
+from simulator.config import SCHEMA  # noqa: E402
 from simulator.params import SOUND_SPEED_FACTOR  # noqa: E402
 from simulate_bench import scaled_scene, time_ours  # noqa: E402
 

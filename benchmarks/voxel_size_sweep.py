@@ -32,7 +32,7 @@ RESULTS = ROOT / "benchmarks/results"
 
 
 def scene_variant(directory: Path, name: str, ratio: float, end: float) -> Path:
-    from voxelizer.scene import load_scene
+    from simulator.config import load_scene
 
     base = load_scene(ROOT / "scenes" / f"{name}.toml")
     text = base.text.replace('mesh = "meshes/', f'mesh = "{ROOT}/scenes/meshes/')
@@ -48,7 +48,7 @@ def run(args):
     import warp as wp
 
     from simulator.run import run_scene
-    from voxelizer.scene import load_scene
+    from simulator.config import load_scene
 
     wp.init()
     device = wp.get_device(args.device).alias
@@ -95,7 +95,7 @@ def run(args):
 def true_meshes(name: str):
     """(vertices, faces) of each object of the scene, placed as the scene places it."""
     from voxelizer import geometry
-    from voxelizer.scene import load_scene
+    from simulator.config import load_scene
 
     meshes = []
     for obj in load_scene(ROOT / "scenes" / f"{name}.toml").objects:

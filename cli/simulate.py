@@ -19,8 +19,8 @@ from .common import (
     user_errors,
 )
 
-NEIGHBOR_CHOICES = ("sorted", "linked")
-COLLISION_CHOICES = ("swept", "point", "none")
+from simulator.config.numerics import COLLISIONS, NEIGHBORS  # noqa: E402  (plain tuples: no Warp imported)
+
 #: wall seconds between progress lines when stderr is not a terminal (and the first frame's and the last's always)
 PROGRESS_LOG_SECONDS = 10.0
 
@@ -38,9 +38,9 @@ def main():
                    "scene, else <scene name>.h5 here.")
 @click.option("--end-time", type=POSITIVE_NUMBER, help="Simulated seconds (default: the scene's).")
 @click.option("--device", default=None, help="Warp device: cpu, cuda, cuda:N (default: CUDA where present).")
-@click.option("--neighbors", type=click.Choice(NEIGHBOR_CHOICES), default="sorted", show_default=True,
+@click.option("--neighbors", type=click.Choice(NEIGHBORS), default=NEIGHBORS[0], show_default=True,
               help="sorted: counting sort by cell with the state reordered; linked: the paper's per-cell linked lists.")
-@click.option("--collision", type=click.Choice(COLLISION_CHOICES), default="swept", show_default=True,
+@click.option("--collision", type=click.Choice(COLLISIONS), default=COLLISIONS[0], show_default=True,
               help="swept: the paper's marched collision; point: current position only (fails on thin walls); none.")
 @click.option("--cache-dir", type=click.Path(path_type=Path, file_okay=False), envvar="VOXSPH_CACHE",
               help="Voxel file cache [env VOXSPH_CACHE].")
@@ -63,7 +63,7 @@ def scene_command(scene_path, output, end_time, device, neighbors, collision, ca
     from tqdm import tqdm
 
     from simulator.run import run_scene
-    from voxelizer.scene import load_scene
+    from simulator.config import load_scene
 
     terminal = sys.stderr.isatty()
     bar = tqdm(total=None, file=sys.stderr, disable=quiet or not terminal, leave=False, unit="frame")

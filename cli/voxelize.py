@@ -51,7 +51,7 @@ def mesh_command(input_path, output, resolution, voxel_size, method, device, cac
         raise click.UsageError("--no-cache needs -o/--output")
     quiet_warp()
     from voxelizer import pipeline
-    from voxelizer.scene import load_scene
+    from simulator.config import load_scene
 
     with user_errors():
         check_device(device)

@@ -95,7 +95,7 @@ def emitted_starts(scene_text: str, spacing: float, up: int = 1) -> tuple:
     particle starts on its nozzle's lattice with its speed, so both count as a start (spray_scores)."""
     import tomllib
 
-    from voxelizer.scene import emitters_from
+    from .config import emitters_from
 
     from .emitters import nozzle_points
 

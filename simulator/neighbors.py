@@ -16,8 +16,8 @@ import numpy as np
 import warp as wp
 
 from .cells import CELL_REACH, CellGrid, cell_index, cell_of
+from .config.numerics import NEIGHBORS as METHODS
 
-METHODS = ("sorted", "linked")
 
 
 @wp.kernel

@@ -72,7 +72,6 @@ class SimParams:
         return dataclasses.asdict(self)
 
 
-FORMULATIONS = ("consistent", "muller")
 
 
 def w_density_numpy(r: np.ndarray, h: float, formulation: str) -> np.ndarray:

@@ -18,7 +18,8 @@ import numpy as np
 from foundation import picture
 from voxelizer import fileformat
 from foundation.errors import InputFileError
-from voxelizer.scene import load_observations, object_names
+from .config import load_observations
+from voxelizer.scene import object_names
 
 from . import observe, runfile, statistics
 from .params import SimParams

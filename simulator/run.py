@@ -18,7 +18,7 @@ import foundation
 import voxelizer
 from voxelizer import fileformat, pipeline
 from foundation.errors import OptionError, ResourceError, SceneError, SimulationError
-from voxelizer.scene import Scene, load_scene
+from .config import Scene, load_scene
 
 from . import observe
 from . import resume as resume_run

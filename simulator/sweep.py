@@ -19,16 +19,17 @@ from pathlib import Path
 import numpy as np
 
 from foundation.errors import InputFileError, SceneError
-from voxelizer.scene import Scene, load_scene, override_keys, read_toml
+from foundation.tables import read_toml
 
 from . import statistics, summary
+from .config import Scene, load_scene, numerics, override_keys
 
 #: bump when the hashed content changes meaning: every case of every sweep then runs again (2: the calibrated
 #: pressure gradient, the CFL default 0.8 and the physics.density key change every result; 3: the sound speed's
 #: default 20 √(2gH) and the continuity density by default)
 HASH_VERSION = 3
 #: run options a sweep may vary beside the scene keys, with their choices (the `simulate scene` options)
-RUN_OPTIONS = {"run.neighbors": ("sorted", "linked"), "run.collision": ("swept", "point", "none")}
+RUN_OPTIONS = {f"run.{key}": choices for key, choices in numerics.RUN_OPTIONS.items()}
 SWEEP_KEYS = ("name", "base", "output")
 SECTIONS = ("sweep", "set", "parameters", "statistic")
 #: keys of a [[statistic]] table: the summary columns computed from each finished case's run file

@@ -18,7 +18,7 @@ from cli.simulate import main
 from conftest import ROOT_DIR, SCENES
 from simulator import batch, pool
 from simulator.sweep import case_hash, expand_range, load_sweep
-from voxelizer.scene import load_scene
+from simulator.config import load_scene
 
 TANK = SCENES / "tank_at_rest.toml"
 

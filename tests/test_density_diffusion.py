@@ -11,7 +11,7 @@ from simulator.analysis import density_noise
 from simulator.params import DIFFUSION_FACTOR, derive
 from simulator.run import run_scene
 from foundation.errors import SceneError
-from voxelizer.scene import load_scene
+from simulator.config import load_scene
 
 
 def dam_break(tmp_path, delta: float, end=0.47):

@@ -8,8 +8,8 @@ import pytest
 
 from simulator.emitters import capacity, nozzle_points, resolve
 from foundation.errors import SceneError
-from voxelizer.flows import Emitter
-from voxelizer.scene import scene_from_dict
+from simulator.config.flows import Emitter
+from simulator.config import scene_from_dict
 
 SPACING = 0.01
 

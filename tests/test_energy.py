@@ -105,7 +105,7 @@ def test_still_water_in_a_mesh_tank_starts_and_stays_still(tmp_path):
 def test_warnings_name_what_no_physics_explains():
     from simulator.params import derive
     from simulator.run import _artefacts, _compressed_start, free_fall_speed
-    from voxelizer.scene import load_scene
+    from simulator.config import load_scene
 
     params = derive(load_scene(SCENES / "dam_break.toml"), np.zeros(3))
     assert free_fall_speed(params) == pytest.approx(math.sqrt(2 * 9.81 * 0.4))

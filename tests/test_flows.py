@@ -13,7 +13,7 @@ from click.testing import CliRunner
 from cli.simulate import main
 from simulator.inflow import Flows
 from simulator.run import prepare, run_scene
-from voxelizer.scene import load_scene
+from simulator.config import load_scene
 
 SPACING = 0.01
 TAP = f"""

@@ -8,7 +8,7 @@ from conftest import SCENES
 
 from simulator.run import prepare, run_scene
 from foundation.errors import SceneError
-from voxelizer.scene import load_scene
+from simulator.config import load_scene
 
 
 def scene_with(tmp_path, name: str, base: str, physics: str = "", replace=()) -> object:

@@ -16,7 +16,7 @@ from simulator import observe
 from simulator.params import lattice_mass
 from simulator.run import prepare, run_scene
 from foundation.errors import SceneError
-from voxelizer.scene import Probe
+from simulator.config import Probe
 
 SPACING = 0.02
 SURFACE = 0.30  # the seeded column's height: the weight above a depth is ρ0 g (SURFACE − y) per area

@@ -6,7 +6,7 @@ import pytest
 
 from simulator.run import prepare
 from foundation.errors import SceneError
-from voxelizer.scene import load_scene
+from simulator.config import load_scene
 
 SCENE = """[scene]
 name = "shift"

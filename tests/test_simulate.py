@@ -14,7 +14,7 @@ import warp as wp
 from cli.simulate import main
 from conftest import SCENES
 from simulator.run import budget, prepare, run_scene, with_pressure
-from voxelizer.scene import load_scene
+from simulator.config import load_scene
 
 
 def frame_speeds(path):
@@ -164,6 +164,8 @@ def test_the_density_model_derives_from_the_formulation_unless_the_scene_names_i
     ("[[fluid]]\nmin = [5.0, 5.0, 5.0]\nmax = [6.0, 6.0, 6.0]", 6, "no fluid particle can start"),
     ("[physics]\ndensity = \"continuity\"\nformulation = \"muller\"", 6, 'needs formulation = "consistent"'),
     ("[physics]\ndensity = \"integral\"", 6, 'density = \'integral\' is not one of "summation", "continuity"'),
+    # one constant under two names: stiffness silently won before issue 20
+    ("[physics]\nstiffness = 400.0\nsound_speed = 30.0", 6, "sets both stiffness = 400.0 and sound_speed = 30.0"),
 ])
 def test_cli_user_errors(tmp_path, edit, code, message):
     scene = tmp_path / "s.toml"
@@ -173,7 +175,7 @@ def test_cli_user_errors(tmp_path, edit, code, message):
             base = base.replace("end = 0.5", "ned = 0.5")
         elif "rest_density" in edit:
             base = base.replace("rest_density = 1000.0", "rest_density = -3")
-        elif "density =" in edit:
+        elif "density =" in edit or "stiffness" in edit:
             base = base.replace("[physics]", edit)
         else:
             base = base.replace("min = [0.0, 0.0, 0.0]\nmax = [0.2, 0.4, 0.1]", "min = [5.0, 5.0, 5.0]\nmax = [6.0, 6.0, 6.0]")

@@ -13,7 +13,7 @@ from conftest import SCENES
 from simulator import batch, statistics
 from simulator.statistics import Statistic, apply, evaluate
 from simulator.sweep import SweepError, _observed, case_hash, load_sweep
-from voxelizer.scene import Scene, load_scene
+from simulator.config import Scene, load_scene
 
 TANK = SCENES / "tank_at_rest.toml"
 #: uneven sample times (a run's steps of varying dt), 12 samples over 0-0.6 s

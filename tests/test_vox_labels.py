@@ -101,7 +101,7 @@ def test_one_mesh_is_all_label_1(tmp_path, cpu):
 
 def test_a_scene_labels_its_objects_in_file_order(cpu):
     """The dragons stand at z = -0.75 (first [[object]]) and z = +0.75 (second)."""
-    request = pipeline.request_for_scene(scene.load_scene(SCENES / "dragons_dam_break.toml"), voxel_size=0.1)
+    request = pipeline.request_for_scene(scene.load_geometry(SCENES / "dragons_dam_break.toml"), voxel_size=0.1)
     grid = pipeline.build_grid(request, device="cpu")
     z = grid.spec.centres()[..., 2]
     assert grid.meta["label_count"] == 2

@@ -60,7 +60,7 @@ def request_for_scene(scene: Scene, *, resolution=None, voxel_size=None, method=
     if resolution is None and voxel_size is None:
         voxel_size = scene.default_voxel_size()
     parts = tuple(geometry.Part(o.mesh, o.transform, o.fluid == "inside") for o in scene.objects)
-    include = tuple((b.lower, b.upper) for b in scene.fluid) + tuple(e.bounds() for e in scene.emitters)
+    include = scene.grid_includes()
     return Request(parts, method, resolution, voxel_size, scene.domain, include,
                    margin=0 if scene.domain else DEFAULT_MARGIN_VOXELS)
 

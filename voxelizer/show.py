@@ -71,11 +71,11 @@ def outline_mesh(path):
     import trimesh
 
     from .geometry import read_mesh
-    from .scene import load_scene
+    from .scene import load_geometry
 
     path = Path(path)
     if path.suffix.lower() == ".toml":
-        meshes = [read_mesh(o.mesh).apply_transform(np.asarray(o.transform)) for o in load_scene(path).objects]
+        meshes = [read_mesh(o.mesh).apply_transform(np.asarray(o.transform)) for o in load_geometry(path).objects]
         if not meshes:
             raise OptionError(f"--mesh {path}: the scene has no [[object]] to outline; give a mesh file or a scene "
                               "with objects")

@@ -5,7 +5,7 @@ inflow's direction), that lets water in at `speed` [m/s] or at a volume `rate` [
 [s]. A rectangle's side a lies along the scene axis nearest the nozzle's plane among x, then z (for a normal
 along x: z), projected into the plane; b along normal × a. A sink is a box (min, max) or a face of the
 domain (`face` = "x-", ..., "z+": the slab one support radius deep inside that wall) where particles leave.
-What the simulator makes of them (the nozzle's lattice, the layers' times, the capacity) is simulator/emitters.py.
+What the simulator makes of them (the nozzle's lattice, the layers' times, the capacity) is simulator/sph/emitters.py.
 """
 
 from __future__ import annotations
@@ -15,8 +15,20 @@ import dataclasses
 import numpy as np
 
 from foundation.errors import SceneError
+from foundation.tables import NONNEG, POSITIVE, VEC3, one_of, section
+from voxelizer.scene import NAME
 
 FACES = ("x-", "x+", "y-", "y+", "z-", "z+")
+_PAIR = (lambda v: isinstance(v, list) and len(v) == 2 and all(POSITIVE[0](x) for x in v),
+         "a list of 2 positive numbers [a, b]")
+SCHEMA = {
+    # a nozzle, a box or a domain face
+    "emitter": {"name": (NAME, None), "centre": (VEC3, None), "normal": (VEC3, None), "radius": (POSITIVE, None),
+                "size": (_PAIR, None), "speed": (POSITIVE, None), "rate": (POSITIVE, None),
+                "start": (NONNEG, 0.0), "stop": (POSITIVE, None)},
+    "sink": {"name": (NAME, None), "min": (VEC3, None), "max": (VEC3, None), "face": (one_of(*FACES), None)},
+}
+REQUIRED = {"emitter": ("centre", "normal")}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -74,9 +86,20 @@ class Sink:
         return lower, upper
 
 
-def emitter_from(entry: dict, n: int, where: str) -> Emitter:
-    """entry: the [[emitter]] table n (from 0) as scene._section gives it. Raises SceneError."""
+def emitters_from(raw: dict, where: str) -> tuple:
+    """The [[emitter]] sections of parsed scene TOML, validated (also what a run file's stored scene declares)."""
+    return tuple(emitter_from(entry, n, where) for n, entry in enumerate(raw.get("emitter", [])))
+
+
+def sinks_from(raw: dict, where: str) -> tuple:
+    """The [[sink]] sections of parsed scene TOML, validated."""
+    return tuple(sink_from(entry, n, where) for n, entry in enumerate(raw.get("sink", [])))
+
+
+def emitter_from(raw_entry, n: int, where: str) -> Emitter:
+    """raw_entry: the [[emitter]] table n (from 0) as parsed. Raises SceneError."""
     at = f"{where}: emitter {n + 1}"
+    entry = section(raw_entry, "emitter", SCHEMA["emitter"], REQUIRED["emitter"], at)
     shapes = [key for key in ("radius", "size") if entry[key] is not None]
     if len(shapes) != 1:
         raise SceneError(f"{at} needs exactly one of 'radius' (a disc) or 'size' (a rectangle, [a, b]) "
@@ -96,9 +119,10 @@ def emitter_from(entry: dict, n: int, where: str) -> Emitter:
                    entry["speed"], entry["rate"], float(entry["start"]), entry["stop"])
 
 
-def sink_from(entry: dict, n: int, where: str) -> Sink:
-    """entry: the [[sink]] table n (from 0). Raises SceneError."""
+def sink_from(raw_entry, n: int, where: str) -> Sink:
+    """raw_entry: the [[sink]] table n (from 0) as parsed. Raises SceneError."""
     at = f"{where}: sink {n + 1}"
+    entry = section(raw_entry, "sink", SCHEMA["sink"], (), at)
     box = entry["min"] is not None or entry["max"] is not None
     if box == (entry["face"] is not None):
         raise SceneError(f"{at} needs either min and max (a box) or face (one of {', '.join(FACES)}), not "

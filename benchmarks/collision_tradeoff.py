@@ -22,8 +22,8 @@ from common import ROOT  # noqa: E402  (puts the repository on sys.path, quiets 
 
 import warp as wp  # noqa: E402
 
-from simulator import collision_kernels as ck  # noqa: E402
-from simulator.solver import make_voxel_field  # noqa: E402
+from simulator.sph import collision_kernels as ck  # noqa: E402
+from simulator.sph.solver import make_voxel_field  # noqa: E402
 from voxelizer import fileformat, geometry, pipeline  # noqa: E402
 
 MESH = ROOT / "tests/data/meshes/dragon_22k.ply"

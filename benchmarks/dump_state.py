@@ -9,7 +9,7 @@ import numpy as np
 from common import ROOT  # noqa: E402  (puts the repository on sys.path, quiets Warp)
 
 
-from simulator.run import prepare  # noqa: E402
+from simulator.pipeline.run import prepare  # noqa: E402
 
 parser = argparse.ArgumentParser()
 parser.add_argument("--device", default=None)

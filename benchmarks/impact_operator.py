@@ -12,7 +12,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 import impact_theory as it
-from simulator.params import gradient_scale, lattice_mass
+from simulator.sph.params import gradient_scale, lattice_mass
 
 ap = argparse.ArgumentParser()
 ap.add_argument("--cells", type=int, default=8)

@@ -38,7 +38,7 @@ from common import ROOT  # noqa: E402  (puts the repository on sys.path, quiets 
 import h5py  # noqa: E402
 import warp as wp  # noqa: E402
 
-from simulator.run import run_scene  # noqa: E402
+from simulator.pipeline.run import run_scene  # noqa: E402
 from simulator.config import load_scene  # noqa: E402
 
 SCENE = ROOT / "benchmarks/scenes/tuning/floor_drop.toml"

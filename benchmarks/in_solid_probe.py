@@ -24,8 +24,8 @@ from common import ROOT  # noqa: F401,E402  (puts the repository on sys.path, qu
 
 import warp as wp  # noqa: E402
 
-from simulator import collision_kernels as ck  # noqa: E402
-from simulator.run import prepare  # noqa: E402
+from simulator.sph import collision_kernels as ck  # noqa: E402
+from simulator.pipeline.run import prepare  # noqa: E402
 from voxel_size_sweep import scene_variant  # noqa: E402
 
 

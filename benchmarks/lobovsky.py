@@ -259,7 +259,7 @@ def simulate(spacing: float, device: str, end: float, output_rate: float, direct
              density: str | None = None, overrides: dict | None = None) -> tuple:
     """Run the scene at `spacing` (voxel from voxel_for; density: the model, None for the scene's default;
     overrides: more scene keys, e.g. {"physics.gravity": [0, -4.905, 0]}). Returns (run file, run summary)."""
-    from simulator.run import run_scene
+    from simulator.pipeline.run import run_scene
     from simulator.config import load_scene
 
     keys = {"scene.particle_spacing": spacing, "scene.voxel_size": voxel_for(spacing), "time.end": end,

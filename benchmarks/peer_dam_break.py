@@ -11,7 +11,7 @@ water's kinematic viscosity ν = 1e-6 m²/s (standard viscosity; no wall frictio
 with our equation of state p = ρ0 c0² (ρ/ρ0 − 1), c0 = 20 √(2gH), at a quarter of our time step (WCSPH_CFL).
 `dfsph-nu`: DFSPH with ν = α c0 s / 10, the shear viscosity of our artificial term (α = 0.05, length s = h/2).
 voxsph: benchmarks/validate.py's dam_break at 60 Hz. The front is the 99.9% quantile of x (and the 99%), against
-Martin & Moyce for T ≤ 3 (simulator.analysis). The pysplishsplash import needs the LD_PRELOAD (libGLdispatch).
+Martin & Moyce for T ≤ 3 (simulator.output.analysis). The pysplishsplash import needs the LD_PRELOAD (libGLdispatch).
 
 Writes benchmarks/results/peer-dam-break-cpu.json and prints a table.
 """
@@ -37,8 +37,8 @@ import pysplishsplash as sph  # noqa: E402
 import foundation  # noqa: E402
 import warp as wp  # noqa: E402
 
-from simulator import analysis  # noqa: E402
-from simulator.params import SOUND_SPEED_FACTOR  # noqa: E402
+from simulator.output import analysis  # noqa: E402
+from simulator.sph.params import SOUND_SPEED_FACTOR  # noqa: E402
 
 TANK, COLUMN, A, END, RATE, G = (0.8, 0.5, 0.1), (0.2, 0.4, 0.1), 0.2, 0.45, 60.0, 9.81
 C0 = SOUND_SPEED_FACTOR * math.sqrt(2 * G * COLUMN[1])

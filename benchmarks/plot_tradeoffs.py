@@ -19,7 +19,7 @@ ROOT = Path(__file__).resolve().parent
 RESULTS, CHARTS = ROOT / "results", ROOT / "charts"
 sys.path.insert(0, str(ROOT.parent))
 from simulator.config import SCHEMA  # noqa: E402  (the defaults the charts mark)
-from simulator.params import SOUND_SPEED_FACTOR  # noqa: E402
+from simulator.sph.params import SOUND_SPEED_FACTOR  # noqa: E402
 
 
 def pareto(points):

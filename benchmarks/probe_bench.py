@@ -28,8 +28,8 @@ import numpy as np  # noqa: E402
 import warp as wp  # noqa: E402
 
 from simulate_bench import scaled_scene  # noqa: E402
-from simulator import observe  # noqa: E402
-from simulator.run import prepare, run_scene  # noqa: E402
+from simulator.sph import observe  # noqa: E402
+from simulator.pipeline.run import prepare, run_scene  # noqa: E402
 from simulator.config import Gauge, Probe, load_scene  # noqa: E402
 
 TANK = ROOT / "scenes/submerged_block.toml"

@@ -23,7 +23,7 @@ from common import ROOT  # noqa: E402  (puts the repository on sys.path, quiets 
 
 import warp as wp  # noqa: E402
 
-from simulator.run import run_scene  # noqa: E402
+from simulator.pipeline.run import run_scene  # noqa: E402
 from simulator.config import load_scene  # noqa: E402
 
 

@@ -24,7 +24,7 @@ from common import ROOT  # noqa: E402  (puts the repository on sys.path, quiets 
 
 import h5py  # noqa: E402
 
-from simulator.run import prepare, run_scene  # noqa: E402
+from simulator.pipeline.run import prepare, run_scene  # noqa: E402
 from simulator.config import load_scene  # noqa: E402
 
 #: (name, scene, overrides, neighbour method, simulated seconds)

@@ -28,7 +28,7 @@ from common import ROOT  # noqa: E402  (puts the repository on sys.path, quiets 
 import warp as wp  # noqa: E402
 
 from simulate_bench import scaled_scene  # noqa: E402
-from simulator.run import prepare  # noqa: E402
+from simulator.pipeline.run import prepare  # noqa: E402
 
 SIZES = "1,4,16,64,256,1024,1526"
 

@@ -21,7 +21,10 @@ from common import ROOT  # noqa: E402  (puts the repository on sys.path, quiets 
 
 import warp as wp  # noqa: E402
 
-from simulator.run import prepare  # noqa: E402
+try:
+    from simulator.pipeline.run import prepare  # noqa: E402
+except ImportError:  # a tree from before issue 20's layout (the GPU scripts' "before", .gpu/old)
+    from simulator.run import prepare  # noqa: E402
 
 BASE_SCENE = ROOT / "scenes/dragon_box.toml"
 BASE_PARTICLES = 65536

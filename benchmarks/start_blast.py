@@ -10,7 +10,7 @@ above its nozzle on its own energy.
     python benchmarks/start_blast.py --device cpu --set physics.density_diffusion=0   # a remedy off in every scene
 
 --seeding block reproduces the earlier seeding (each block's own lattice from its lower corner) by replacing
-simulator.particles.grid_lattice for the run: the before/after of that remedy. Writes
+simulator.pipeline.particles.grid_lattice for the run: the before/after of that remedy. Writes
 benchmarks/results/start-blast-<device>[-block][-<key>=<value>...].json and prints a table.
 """
 
@@ -26,8 +26,9 @@ from common import ROOT  # noqa: E402  (puts the repository on sys.path, quiets 
 
 import warp as wp  # noqa: E402
 
-from simulator import analysis, particles  # noqa: E402
-from simulator.run import run_scene  # noqa: E402
+from simulator.output import analysis  # noqa: E402
+from simulator.pipeline import particles  # noqa: E402
+from simulator.pipeline.run import run_scene  # noqa: E402
 from foundation.errors import SimulationError  # noqa: E402
 from simulator.config import load_scene  # noqa: E402
 

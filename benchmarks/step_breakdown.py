@@ -33,7 +33,10 @@ from common import ROOT  # noqa: E402  (puts the repository on sys.path, quiets 
 import warp as wp  # noqa: E402
 
 from simulate_bench import scaled_scene  # noqa: E402
-from simulator.run import prepare  # noqa: E402
+try:
+    from simulator.pipeline.run import prepare  # noqa: E402
+except ImportError:  # a tree from before issue 20's layout (the GPU scripts' "before", .gpu/old)
+    from simulator.run import prepare  # noqa: E402
 
 
 def mean_neighbours(x: np.ndarray, h: float, sample: int = 20000) -> float:
@@ -100,7 +103,7 @@ def main():
     if args.max_registers:
         settings["cuda_max_registers"] = args.max_registers
     if settings:  # for every kernel made after this (they are made at the first set-up); older trees have no walks
-        from simulator import walks
+        from simulator.sph import walks
 
         walks.KERNEL_SETTINGS.update(settings)
     wp.init()

@@ -23,8 +23,8 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from simulator.runfile import open_run  # noqa: E402
-from simulator.surface import reconstruct, surface_params  # noqa: E402
+from simulator.output.runfile import open_run  # noqa: E402
+from simulator.output.surface import reconstruct, surface_params  # noqa: E402
 
 
 def main() -> None:

@@ -33,7 +33,7 @@ import warp as wp  # noqa: E402
 import validate  # noqa: E402
 from foundation.errors import SimulationError  # noqa: E402
 from simulator.config import SCHEMA  # noqa: E402
-from simulator.params import SOUND_SPEED_FACTOR  # noqa: E402
+from simulator.sph.params import SOUND_SPEED_FACTOR  # noqa: E402
 from simulate_bench import scaled_scene, time_ours  # noqa: E402
 
 CFL_FACTORS = (0.1, 0.2, 0.3, 0.4, 0.6, 0.8, 1.0)
@@ -89,7 +89,7 @@ def remedies_sweep(directory, device, end, spacing):
 
 
 def dragons_sweep(directory: Path, device: str, end: float, factors=CFL_FACTORS) -> list:
-    from simulator.run import run_scene
+    from simulator.pipeline.run import run_scene
 
     text = (ROOT / "scenes/dragons_dam_break.toml").read_text().replace('mesh = "meshes/', f'mesh = "{ROOT}/scenes/meshes/')
     rows = []

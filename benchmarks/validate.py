@@ -25,9 +25,9 @@ from common import ROOT  # noqa: E402  (puts the repository on sys.path, quiets 
 
 import warp as wp  # noqa: E402
 
-from simulator import analysis  # noqa: E402
-from simulator.params import SOUND_SPEED_FACTOR  # noqa: E402
-from simulator.run import run_scene  # noqa: E402
+from simulator.output import analysis  # noqa: E402
+from simulator.sph.params import SOUND_SPEED_FACTOR  # noqa: E402
+from simulator.pipeline.run import run_scene  # noqa: E402
 
 CURVES = ROOT / "tests/data/validation"
 

@@ -47,7 +47,7 @@ def run(args):
     import h5py
     import warp as wp
 
-    from simulator.run import run_scene
+    from simulator.pipeline.run import run_scene
     from simulator.config import load_scene
 
     wp.init()

@@ -1,4 +1,4 @@
-"""`simulate`: SPH runs of scene files. Parses options, calls simulator.run, maps errors."""
+"""`simulate`: SPH runs of scene files. Parses options, calls simulator.pipeline.run, maps errors."""
 
 from __future__ import annotations
 
@@ -62,7 +62,7 @@ def scene_command(scene_path, output, end_time, device, neighbors, collision, ca
     quiet_warp()
     from tqdm import tqdm
 
-    from simulator.run import run_scene
+    from simulator.pipeline.run import run_scene
     from simulator.config import load_scene
 
     terminal = sys.stderr.isatty()
@@ -155,8 +155,8 @@ def batch_command(sweep_path, output, scheduler, workers, device, cache_dir, onl
     quiet_warp()
     from tqdm import tqdm
 
-    from simulator import batch
-    from simulator.sweep import load_sweep
+    from simulator.batch import runner as batch
+    from simulator.batch.sweep import load_sweep
 
     if scheduler and workers:
         raise click.UsageError("--workers sizes the local pool; an existing cluster (--scheduler) has its own workers")
@@ -213,7 +213,7 @@ def _describe(row: dict, sweep) -> str:
 
 
 def _list_cases(sweep, output, as_json) -> None:
-    from simulator import batch
+    from simulator.batch import runner as batch
 
     rows = []
     for case, record in zip(sweep.cases, batch.statuses(sweep, output)):
@@ -254,7 +254,7 @@ def render_command(run_path, output, frame, frame_range, quantity, view, size, f
     """Draw frames of RUN.h5: particles coloured by speed or density error, over the scene's boundary (from the
     run's voxel file; without it, the domain box and a note). Offscreen: no display needed."""
     from foundation import picture
-    from simulator.render import render
+    from simulator.output.render import render
 
     with user_errors():
         summary = render(run_path, output, frame=frame, frames=frame_range, quantity=quantity, view=view,
@@ -293,8 +293,8 @@ def export_command(run_path, output, frame, frame_range, fmt, obstacles, voxels,
     """Write frames of RUN.h5 as point files, one per frame: position, velocity, density and speed per point;
     or (--obstacles, --voxels) the scene's objects as meshes. The HDF5 file and its .xmf sidecar (which shows the
     obstacles too) stay the main format; these are for tools that read PLY, VTK or OBJ."""
-    from simulator.export import export
-    from simulator.obstacles import export_obstacles
+    from simulator.output.export import export
+    from simulator.output.obstacles import export_obstacles
 
     from foundation.errors import OptionError
 
@@ -349,7 +349,7 @@ def surface_command(run_path, output, frame, frame_range, fmt, particle_radius, 
     frame (closed where the fluid is, vertex normals, the speed interpolated onto it)."""
     from tqdm import tqdm
 
-    from simulator.surface import surface
+    from simulator.output.surface import surface
 
     bar = tqdm(total=None, file=sys.stderr, disable=quiet or not sys.stderr.isatty(), leave=False, unit="frame")
 
@@ -395,7 +395,7 @@ def probes_command(run_path, probes_path, csv_path, plot_path, size, device, cac
     export them as CSV or plot them. With --scene, evaluate probes afterwards on the stored frames."""
     from foundation import picture
     from foundation.files import write_atomic
-    from simulator import probes
+    from simulator.output import probes
 
     with user_errors():
         check_device(device)

@@ -47,7 +47,7 @@ TETRAHEDRON = "v 0 0 0\nv R 0 0\nv 0 R 0\nv 0 0 R\nf 1 3 2\nf 1 2 4\nf 1 4 3\nf 
     (["-o", "{tmp}"], 2, "is a directory"),
 ])
 def test_simulate_refuses_with_one_line(tmp_path, args, code, message, monkeypatch):
-    monkeypatch.setattr("simulator.run.PARTICLE_HOST_BYTES", 10**6)  # 4 M particles "need" 4 TB: refused here too
+    monkeypatch.setattr("simulator.pipeline.run.PARTICLE_HOST_BYTES", 10**6)  # 4 M particles "need" 4 TB: refused here too
     scene = tmp_path / "scene.toml"
     scene.write_text(SCENE)
     args = [a.replace("{tmp}", str(tmp_path)) for a in args]
@@ -90,7 +90,7 @@ def test_voxelize_refuses_impossible_grids(tmp_path, radius, args, code, message
 
 @pytest.fixture(scope="module")
 def small_run(tmp_path_factory):
-    from simulator.run import run_scene
+    from simulator.pipeline.run import run_scene
 
     folder = tmp_path_factory.mktemp("run")
     (folder / "scene.toml").write_text(SCENE)
@@ -145,7 +145,7 @@ def test_absurd_times_are_scene_errors_not_overflows(tmp_path, args, message):
 
 def test_a_second_run_on_a_file_being_written_is_refused(tmp_path):
     """Resuming (or overwriting) a file another simulate is still writing tore it: every frame was lost."""
-    from simulator.run import output_lock
+    from simulator.pipeline.run import output_lock
 
     scene = tmp_path / "scene.toml"
     scene.write_text(SCENE)

@@ -16,8 +16,8 @@ from click.testing import CliRunner
 
 from cli.simulate import main
 from conftest import ROOT_DIR, SCENES
-from simulator import batch, pool
-from simulator.sweep import case_hash, expand_range, load_sweep
+from simulator.batch import runner as batch, pool
+from simulator.batch.sweep import case_hash, expand_range, load_sweep
 from simulator.config import load_scene
 
 TANK = SCENES / "tank_at_rest.toml"

@@ -7,9 +7,9 @@ import h5py
 import numpy as np
 import pytest
 from conftest import SCENES
-from simulator.analysis import density_noise
-from simulator.params import DIFFUSION_FACTOR, derive
-from simulator.run import run_scene
+from simulator.output.analysis import density_noise
+from simulator.sph.params import DIFFUSION_FACTOR, derive
+from simulator.pipeline.run import run_scene
 from foundation.errors import SceneError
 from simulator.config import load_scene
 

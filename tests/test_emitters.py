@@ -6,7 +6,7 @@ import re
 import numpy as np
 import pytest
 
-from simulator.emitters import capacity, nozzle_points, resolve
+from simulator.sph.emitters import capacity, nozzle_points, resolve
 from foundation.errors import SceneError
 from simulator.config.flows import Emitter
 from simulator.config import scene_from_dict

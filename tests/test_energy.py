@@ -10,9 +10,9 @@ import warp as wp
 from conftest import ROOT_DIR, SCENES
 from test_sph import constants
 
-from simulator import energy_kernels as ek
-from simulator.params import lattice_mass
-from simulator.run import run_scene
+from simulator.sph import energy_kernels as ek
+from simulator.sph.params import lattice_mass
+from simulator.pipeline.run import run_scene
 
 
 @wp.kernel
@@ -77,7 +77,7 @@ def test_still_water_in_a_mesh_tank_starts_and_stays_still(tmp_path):
     the grid's lattice, no wall sample starts over ρ0 (those above the water's surface start under it) and the water
     stays still (issue 15's target: below
     0.05 √(gH) after 0.1 s). Off the grid's lattice the samples started up to 16% over-dense, 4.4 m/s in 10 ms."""
-    from simulator.run import prepare
+    from simulator.pipeline.run import prepare
 
     scene = ROOT_DIR / "benchmarks/scenes/armadillo_tank.toml"
     setup = prepare(scene, device="cpu", cache_directory=tmp_path / "cache")
@@ -103,8 +103,8 @@ def test_still_water_in_a_mesh_tank_starts_and_stays_still(tmp_path):
 
 
 def test_warnings_name_what_no_physics_explains():
-    from simulator.params import derive
-    from simulator.run import _artefacts, _compressed_start, free_fall_speed
+    from simulator.sph.params import derive
+    from simulator.pipeline.run import _artefacts, _compressed_start, free_fall_speed
     from simulator.config import load_scene
 
     params = derive(load_scene(SCENES / "dam_break.toml"), np.zeros(3))

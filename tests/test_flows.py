@@ -11,8 +11,8 @@ import trimesh
 from click.testing import CliRunner
 
 from cli.simulate import main
-from simulator.inflow import Flows
-from simulator.run import prepare, run_scene
+from simulator.pipeline.inflow import Flows
+from simulator.pipeline.run import prepare, run_scene
 from simulator.config import load_scene
 
 SPACING = 0.01
@@ -159,7 +159,7 @@ def test_the_shipped_glass_tap_pours_into_the_glass(tmp_path):
 
 def test_the_shipped_dragon_pour_pours_the_papers_65536_particles():
     from conftest import ROOT_DIR
-    from simulator.emitters import capacity, resolve
+    from simulator.sph.emitters import capacity, resolve
 
     scene = load_scene(ROOT_DIR / "scenes/dragon_pour.toml")
     nozzles = [resolve(e, scene.particle_spacing, scene.time["end"]) for e in scene.emitters]
@@ -219,7 +219,7 @@ def test_a_nozzle_under_water_emits_into_no_particle(tmp_path, monkeypatch, gap)
 def test_probes_evaluated_on_the_frames_of_a_run_with_emitters_see_the_jet_arrive(tmp_path):
     """`simulate probes --scene` on a run whose frames hold a varying number of particles: a probe on the jet's
     axis reads nothing (NaN) before the jet reaches it and water's density once it flows past."""
-    from simulator.probes import evaluate_on_frames
+    from simulator.output.probes import evaluate_on_frames
 
     summary, s = run(tmp_path, TAP.replace("{flow}", "speed = 1.0"))
     (tmp_path / "probe.toml").write_text('[[probe]]\nname = "axis"\npoint = [0.1, 0.15, 0.1]\n')
@@ -236,7 +236,7 @@ def test_probes_evaluated_on_the_frames_of_a_run_with_emitters_see_the_jet_arriv
 def test_probes_sampled_during_an_emitting_run_keep_every_step(tmp_path):
     """A frame's steps run in chunks between layers; the in-run probe still samples every step once, in order,
     and reads the same as the probe evaluated on the stored frames at the frames' steps."""
-    from simulator.probes import evaluate_on_frames
+    from simulator.output.probes import evaluate_on_frames
 
     # at 3 m/s a layer enters every 3.3 ms: three chunks a frame of 10 ms
     text = TAP.replace("{flow}", "speed = 3.0") + '[[probe]]\nname = "axis"\npoint = [0.1, 0.15, 0.1]\n'

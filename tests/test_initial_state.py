@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from conftest import SCENES
 
-from simulator.run import prepare, run_scene
+from simulator.pipeline.run import prepare, run_scene
 from foundation.errors import SceneError
 from simulator.config import load_scene
 

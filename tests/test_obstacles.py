@@ -14,9 +14,9 @@ import trimesh
 from click.testing import CliRunner
 
 from cli.simulate import main
-from simulator.obstacles import voxel_surface
-from simulator.run import run_scene
-from simulator.runfile import open_run
+from simulator.output.obstacles import voxel_surface
+from simulator.pipeline.run import run_scene
+from simulator.output.runfile import open_run
 
 VOXEL = 0.02
 SCENE = f"""

@@ -12,9 +12,9 @@ from click.testing import CliRunner
 from conftest import SCENES
 
 from cli.simulate import main
-from simulator import observe
-from simulator.params import lattice_mass
-from simulator.run import prepare, run_scene
+from simulator.sph import observe
+from simulator.sph.params import lattice_mass
+from simulator.pipeline.run import prepare, run_scene
 from foundation.errors import SceneError
 from simulator.config import Probe
 

@@ -13,9 +13,9 @@ import trimesh
 from click.testing import CliRunner
 
 from cli.simulate import main
-from simulator.render import FrameRenderer, colour_values
-from simulator.run import run_scene
-from simulator.runfile import find_voxel_file, open_run
+from simulator.output.render import FrameRenderer, colour_values
+from simulator.pipeline.run import run_scene
+from simulator.output.runfile import find_voxel_file, open_run
 
 SCENE = """
 [scene]
@@ -268,7 +268,7 @@ def test_bad_input_is_one_clear_line_and_writes_nothing(run_file, tmp_path, comm
 
 
 def test_ply_header_stays_ascii_and_one_line_per_item():
-    from simulator.export import ply_bytes
+    from simulator.output.export import ply_bytes
 
     frame = {"position": np.zeros((2, 3), np.float32), "velocity": np.zeros((2, 3), np.float32),
              "density": np.full(2, 1000.0, np.float32)}

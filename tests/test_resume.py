@@ -17,7 +17,7 @@ from click.testing import CliRunner
 
 from cli.simulate import main
 from conftest import ROOT_DIR
-from simulator.run import run_scene
+from simulator.pipeline.run import run_scene
 
 #: 250 particles, 50 frames with a probe and a gauge: each run takes about a second on the CPU
 SCENE = """

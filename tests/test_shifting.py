@@ -4,7 +4,7 @@ is off by default because the impacts it was to calm measured worse with it (ben
 import numpy as np
 import pytest
 
-from simulator.run import prepare
+from simulator.pipeline.run import prepare
 from foundation.errors import SceneError
 from simulator.config import load_scene
 

@@ -13,7 +13,7 @@ from click.testing import CliRunner
 import warp as wp
 from cli.simulate import main
 from conftest import SCENES
-from simulator.run import budget, prepare, run_scene, with_pressure
+from simulator.pipeline.run import budget, prepare, run_scene, with_pressure
 from simulator.config import load_scene
 
 
@@ -98,7 +98,7 @@ def test_final_frame_is_the_solver_state(tmp_path):
     setup = prepare(SCENES / "tank_at_rest.toml", device="cpu", cache_directory=tmp_path / "cache")
     setup.solver.advance(7, setup.dt)
     x, v, rho = setup.solver.state()
-    from simulator.writer import TrajectoryWriter
+    from simulator.output.writer import TrajectoryWriter
 
     writer = TrajectoryWriter(tmp_path / "t.h5", setup.solver.n, {"tool_version": "test"})
     diag = budget(dict(setup.solver.diagnostics(), dt=setup.dt), None)

@@ -4,13 +4,13 @@ import numpy as np
 import pytest
 import warp as wp
 
-from simulator import sph_kernels as sk
-from simulator import walks
-from simulator.cells import CellGrid
-from simulator.neighbors import make_cell_grid, make_neighbors
-from simulator.params import SimParams, gradient_scale, lattice_mass, w_density_numpy
-from simulator.particles import lattice
-from simulator.solver import Solver, make_constants
+from simulator.sph import sph_kernels as sk
+from simulator.sph import walks
+from simulator.sph.cells import CellGrid
+from simulator.sph.neighbors import make_cell_grid, make_neighbors
+from simulator.sph.params import SimParams, gradient_scale, lattice_mass, w_density_numpy
+from simulator.pipeline.particles import lattice
+from simulator.sph.solver import Solver, make_constants
 
 H = 0.1
 

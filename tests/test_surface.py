@@ -12,9 +12,9 @@ import trimesh
 from click.testing import CliRunner
 
 from cli.simulate import main
-from simulator.run import run_scene
-from simulator.runfile import open_run
-from simulator.surface import SurfaceParams, reconstruct
+from simulator.pipeline.run import run_scene
+from simulator.output.runfile import open_run
+from simulator.output.surface import SurfaceParams, reconstruct
 
 SPACING = 0.02
 TANK = f"""

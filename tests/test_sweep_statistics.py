@@ -10,9 +10,10 @@ import numpy as np
 import pytest
 
 from conftest import SCENES
-from simulator import batch, statistics
-from simulator.statistics import Statistic, apply, evaluate
-from simulator.sweep import SweepError, _observed, case_hash, load_sweep
+from simulator.batch import runner as batch
+from simulator.output import statistics
+from simulator.output.statistics import Statistic, apply, evaluate
+from simulator.batch.sweep import SweepError, _observed, case_hash, load_sweep
 from simulator.config import Scene, load_scene
 
 TANK = SCENES / "tank_at_rest.toml"

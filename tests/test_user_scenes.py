@@ -8,8 +8,8 @@ fail here until they are made plain tests."""
 import pytest
 from conftest import ROOT_DIR
 
-from simulator.analysis import spray_scores
-from simulator.run import run_scene
+from simulator.output.analysis import spray_scores
+from simulator.pipeline.run import run_scene
 
 SCENES = ROOT_DIR / "benchmarks/scenes"
 

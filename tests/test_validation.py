@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 from conftest import ROOT_DIR, SCENES
-from simulator import analysis
-from simulator.run import prepare, run_scene
+from simulator.output import analysis
+from simulator.pipeline.run import prepare, run_scene
 
 VALIDATION = ROOT_DIR / "tests" / "data" / "validation"
 MARTIN_MOYCE = VALIDATION / "martin_moyce_n2_2_a2.25in_pysph.csv"

@@ -15,7 +15,7 @@ import time
 import numpy as np
 import warp as wp
 
-from . import kernels
+from . import column_kernels, combine_kernels, surface_kernels
 from foundation import available_host_memory
 from foundation.errors import ResourceError
 from .geometry import Soup
@@ -97,7 +97,7 @@ def _crossings(verts, tris, spec: GridSpec, axis: int, device):
     counts = wp.zeros(nb * nc, dtype=wp.int32, device=device)
     empty_f = wp.empty(0, dtype=wp.float64, device=device)
     empty_i = wp.empty(0, dtype=wp.int32, device=device)
-    wp.launch(kernels.find_crossings, dim=tris.shape[0], device=device,
+    wp.launch(column_kernels.find_crossings, dim=tris.shape[0], device=device,
               inputs=[verts, tris, axis, nb, nc, 0, counts], outputs=[counts, empty_f, empty_i])
     offsets = wp.empty_like(counts)
     wp.utils.array_scan(counts, offsets, inclusive=False)
@@ -105,7 +105,7 @@ def _crossings(verts, tris, spec: GridSpec, axis: int, device):
     depth = wp.empty(max(total, 1), dtype=wp.float64, device=device)
     delta = wp.empty(max(total, 1), dtype=wp.int32, device=device)
     cursor = wp.zeros_like(counts)
-    wp.launch(kernels.find_crossings, dim=tris.shape[0], device=device,
+    wp.launch(column_kernels.find_crossings, dim=tris.shape[0], device=device,
               inputs=[verts, tris, axis, nb, nc, 1, offsets], outputs=[cursor, depth, delta])
     return offsets, counts, depth, delta, nc
 
@@ -117,12 +117,12 @@ def _mark_surface(verts, tris, spec: GridSpec, device, touches_open, touches_clo
     if ntris == 0:
         return
     counts = wp.empty(ntris, dtype=wp.int32, device=device)
-    wp.launch(kernels.count_surface_columns, dim=ntris, device=device, inputs=[verts, tris, shape], outputs=[counts])
+    wp.launch(surface_kernels.count_surface_columns, dim=ntris, device=device, inputs=[verts, tris, shape], outputs=[counts])
     offsets = wp.empty_like(counts)
     wp.utils.array_scan(counts, offsets, inclusive=False)
     total = int(offsets[ntris - 1:].numpy()[0] + counts[ntris - 1:].numpy()[0])
     if total:
-        wp.launch(kernels.mark_surface, dim=total, device=device, inputs=[verts, tris, offsets, ntris, shape],
+        wp.launch(surface_kernels.mark_surface, dim=total, device=device, inputs=[verts, tris, offsets, ntris, shape],
                   outputs=[touches_open, touches_closed])
 
 
@@ -152,10 +152,10 @@ def voxelize_soup(soup: Soup, spec: GridSpec, method: str = "conservative", devi
         stages.done("crossings")
         dims = dict(axis=axis, nc=nc, nk=spec.shape[axis], ny=ny, nz=nz)
         if method == "conservative":
-            wp.launch(kernels.classify_by_winding, dim=counts.shape[0], device=device,
+            wp.launch(column_kernels.classify_by_winding, dim=counts.shape[0], device=device,
                       inputs=[offsets, counts, depth, delta, *dims.values()], outputs=[state])
         else:
-            wp.launch(kernels.classify_by_depth_maps, dim=counts.shape[0], device=device,
+            wp.launch(column_kernels.classify_by_depth_maps, dim=counts.shape[0], device=device,
                       inputs=[offsets, counts, depth, *dims.values()], outputs=[state, boundary])
         stages.done("classify")
 
@@ -165,13 +165,13 @@ def voxelize_soup(soup: Soup, spec: GridSpec, method: str = "conservative", devi
         stages.done("surface")
         touches_open = boundary
         boundary = wp.empty_like(state)
-        wp.launch(kernels.combine_conservative, dim=spec.count, device=device,
+        wp.launch(combine_kernels.combine_conservative, dim=spec.count, device=device,
                   inputs=[state, touches_open, touches_closed], outputs=[counters, boundary, interior])
     else:
-        wp.launch(kernels.combine_depth_maps, dim=spec.count, device=device,
+        wp.launch(combine_kernels.combine_depth_maps, dim=spec.count, device=device,
                   inputs=[state, boundary], outputs=[interior])
     stages.done("combine")
-    wp.launch(kernels.count_shell_gaps, dim=spec.count, device=device, inputs=[boundary, interior, nx, ny, nz],
+    wp.launch(combine_kernels.count_shell_gaps, dim=spec.count, device=device, inputs=[boundary, interior, nx, ny, nz],
               outputs=[counters])
     stages.done("check")
 
@@ -179,7 +179,7 @@ def voxelize_soup(soup: Soup, spec: GridSpec, method: str = "conservative", devi
     packed = {}
     for name, plane in (("boundary", boundary), ("interior", interior)):
         out = wp.empty(nx * ny * nbytes, dtype=wp.uint8, device=device)
-        wp.launch(kernels.pack_along_z, dim=out.shape[0], device=device, inputs=[plane, nz, nbytes], outputs=[out])
+        wp.launch(combine_kernels.pack_along_z, dim=out.shape[0], device=device, inputs=[plane, nz, nbytes], outputs=[out])
         packed[name] = out
     stages.done("pack")
     packed = {name: arr.numpy().tobytes() for name, arr in packed.items()}

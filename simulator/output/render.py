@@ -19,7 +19,7 @@ from matplotlib.colors import Normalize
 from foundation import picture
 from foundation.errors import OptionError
 
-from .params import pressure
+from ..sph.params import pressure
 from .runfile import domain_box, find_voxel_file, live_rows, open_run, select_frames
 
 DEFAULT_SIZE = (1000, 700)

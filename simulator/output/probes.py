@@ -18,12 +18,13 @@ import numpy as np
 from foundation import picture
 from voxelizer import fileformat
 from foundation.errors import InputFileError
-from .config import load_observations
+from ..config import load_observations
 from voxelizer.scene import object_names
 
-from . import observe, runfile, statistics
-from .params import SimParams
-from .solver import Solver
+from ..sph import observe
+from . import runfile, statistics
+from ..sph.params import SimParams
+from ..sph.solver import Solver
 
 KINDS = ("probes", "gauges", "forces")
 #: the quantities `summarise` shows per kind (the CSV holds every one), and whether it shows a vector's components

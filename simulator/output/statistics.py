@@ -6,7 +6,7 @@ there: a per-frame diagnostic ("max_speed": value (S,)), a probe's quantity ("pr
 of the fluid on an object ("forces/wall/force": (S, 3)). A statistic reduces one scalar sequence of a series (one
 point of a probe, one component of a vector) over a time window to one number.
 
-Only files are read here, nothing of the solver: the sweep summary (simulator/batch.py) and any reader of runs
+Only files are read here, nothing of the solver: the sweep summary (simulator/batch/runner.py) and any reader of runs
 can use it alike.
 """
 

@@ -17,7 +17,7 @@ import numpy as np
 
 from foundation.errors import SceneError
 
-from .emitters import Nozzle, capacity, resolve
+from ..sph.emitters import Nozzle, capacity, resolve
 from .particles import where_free
 
 

@@ -95,9 +95,9 @@ def emitted_starts(scene_text: str, spacing: float, up: int = 1) -> tuple:
     particle starts on its nozzle's lattice with its speed, so both count as a start (spray_scores)."""
     import tomllib
 
-    from .config import emitters_from
+    from ..config import emitters_from
 
-    from .emitters import nozzle_points
+    from ..sph.emitters import nozzle_points
 
     emitters = emitters_from(tomllib.loads(scene_text), "the run's scene")
     tops = [float(nozzle_points(e, spacing)[:, up].max()) for e in emitters]

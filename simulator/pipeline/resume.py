@@ -21,8 +21,8 @@ import numpy as np
 
 from foundation.errors import InputFileError, OptionError
 
-from .runfile import live_rows, open_run, whole_frames
-from .writer import FLOW_OBSERVABLES, OBSERVABLES
+from ..output.runfile import live_rows, open_run, whole_frames
+from ..output.writer import FLOW_OBSERVABLES, OBSERVABLES
 
 FLUID = "particles/fluid"
 #: the groups holding one row per frame; every other group with a step dataset holds samples (observe.py)

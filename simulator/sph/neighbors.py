@@ -16,7 +16,7 @@ import numpy as np
 import warp as wp
 
 from .cells import CELL_REACH, CellGrid, cell_index, cell_of
-from .config.numerics import NEIGHBORS as METHODS
+from ..config.numerics import NEIGHBORS as METHODS
 
 
 

@@ -18,16 +18,16 @@ import foundation
 import voxelizer
 from voxelizer import fileformat, pipeline
 from foundation.errors import OptionError, ResourceError, SceneError, SimulationError
-from .config import Scene, load_scene
+from ..config import Scene, load_scene
 
-from . import observe
+from ..sph import observe
 from . import resume as resume_run
-from . import params as sim_params
+from ..sph import params as sim_params
 from .inflow import Flows
-from .obstacles import placed_meshes
+from ..output.obstacles import placed_meshes
 from .particles import hydrostatic_densities, in_domain, lattice_count, seed
-from .solver import Solver
-from .writer import TrajectoryWriter, check_output_path, xdmf_path
+from ..sph.solver import Solver
+from ..output.writer import TrajectoryWriter, check_output_path, xdmf_path
 
 #: a frame whose compression (ρ − ρ0)/ρ0 exceeds this warns: the stiffness is too low for the flow
 DENSITY_ERROR_WARNING = 0.03

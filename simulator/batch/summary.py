@@ -30,7 +30,7 @@ NOTE_COLUMN = "statistics_note"
 def row(case, record: dict | None, folder: Path, statistics=()) -> dict:
     """The summary row of `case`; record: its case.json (plus "reused"), or None while it has not ended.
     statistics: the sweep's (statistics.Statistic); their values come from the record's "statistics", where
-    computed for the same spec (simulator/batch.py keeps them current)."""
+    computed for the same spec (simulator/batch/runner.py keeps them current)."""
     out = {**dict(zip(CASE_COLUMNS, (case.index, case.case_id, case.scene_label))), **case.values}
     record = record or {}
     run = record.get("summary") or {}

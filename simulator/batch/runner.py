@@ -32,7 +32,8 @@ from foundation import __version__, quiet_warp
 from foundation.errors import OptionError, VoxsphError
 from foundation.files import file_lock, write_atomic
 
-from . import pool, statistics, summary
+from . import pool, summary
+from ..output import statistics
 from .sweep import Sweep
 
 MARKER = "case.json"
@@ -133,7 +134,7 @@ def _refreshed(case, output: Path, record: dict, wanted) -> dict:
 
 def _resumable(case, trajectory: Path) -> bool:
     """Whether an interrupted case's trajectory file holds a complete frame of this case's run to continue from."""
-    from .resume import check_run
+    from ..pipeline.resume import check_run
 
     if not trajectory.is_file():
         return False
@@ -145,7 +146,7 @@ def _resumable(case, trajectory: Path) -> bool:
 
 
 def _execute(case, folder: Path, device, cache_directory, resume: bool = False) -> dict:
-    from .run import run_scene
+    from ..pipeline.run import run_scene
 
     # a local pool's workers share the user's stdout: Warp's banner there would spoil `--json`
     quiet_warp()

@@ -21,7 +21,7 @@ from .cells import CellGrid
 from .neighbors import make_cell_grid, make_neighbors
 from .params import SimParams, box_corners
 from .wall import WallSamples
-from .config.numerics import COLLISIONS
+from ..config.numerics import COLLISIONS
 
 #: ∇·r below which particle shifting treats a particle as at a free surface (3 in a full neighbourhood; a flat
 #: surface's top layer reads about half its kernel sum: DualSPHysics uses 2.75 in 3-D, Lind et al. 1.5 in 2-D)

@@ -23,7 +23,7 @@ from common import ROOT  # noqa: E402  (puts the repository on sys.path, quiets 
 import warp as wp  # noqa: E402
 
 from simulator.sph import collision_kernels as ck  # noqa: E402
-from simulator.sph.solver import make_voxel_field  # noqa: E402
+from simulator.sph.model import make_voxel_field  # noqa: E402
 from voxelizer import fileformat, geometry, pipeline  # noqa: E402
 
 MESH = ROOT / "tests/data/meshes/dragon_22k.ply"

@@ -8,7 +8,7 @@ import warp as wp
 
 from conftest import MESHES, voxelize_file, write_mesh
 from simulator.sph import collision_kernels as ck
-from simulator.sph.solver import make_voxel_field
+from simulator.sph.model import make_voxel_field
 from voxelizer import fileformat
 
 D = 0.05  # voxel size of the plate scene [m]

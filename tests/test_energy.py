@@ -104,17 +104,17 @@ def test_still_water_in_a_mesh_tank_starts_and_stays_still(tmp_path):
 
 def test_warnings_name_what_no_physics_explains():
     from simulator.sph.params import derive
-    from simulator.pipeline.run import _artefacts, _compressed_start, free_fall_speed
+    from simulator.pipeline.health import artefacts, compressed_start, free_fall_speed
     from simulator.config import load_scene
 
     params = derive(load_scene(SCENES / "dam_break.toml"), np.zeros(3))
     assert free_fall_speed(params) == pytest.approx(math.sqrt(2 * 9.81 * 0.4))
     calm = {"max_speed": 1.4 * free_fall_speed(params), "energy_change": 0.009}
-    assert _artefacts(3, calm, params, set()) == []
+    assert artefacts(3, calm, params, set()) == []
     warned = set()
     spray = {"max_speed": 1.6 * free_fall_speed(params), "energy_change": 0.02}
-    messages = _artefacts(3, spray, params, warned)
+    messages = artefacts(3, spray, params, warned)
     assert "1.60 × the free-fall speed" in messages[0] and "2.0% above its start" in messages[1]
-    assert _artefacts(4, spray, params, warned) == [], "each warning once a run"
-    assert "the start is compressed" in _compressed_start({"energy_elastic": 2.95, "energy_potential": 5.07})
-    assert _compressed_start({"energy_elastic": 1e-9, "energy_potential": 5.07}) == ""
+    assert artefacts(4, spray, params, warned) == [], "each warning once a run"
+    assert "the start is compressed" in compressed_start({"energy_elastic": 2.95, "energy_potential": 5.07})
+    assert compressed_start({"energy_elastic": 1e-9, "energy_potential": 5.07}) == ""

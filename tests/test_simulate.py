@@ -13,7 +13,8 @@ from click.testing import CliRunner
 import warp as wp
 from cli.simulate import main
 from conftest import SCENES
-from simulator.pipeline.run import budget, prepare, run_scene, with_pressure
+from simulator.pipeline.health import budget
+from simulator.pipeline.run import prepare, run_scene, with_pressure
 from simulator.config import load_scene
 
 

@@ -10,7 +10,8 @@ from simulator.sph.cells import CellGrid
 from simulator.sph.neighbors import make_cell_grid, make_neighbors
 from simulator.sph.params import SimParams, gradient_scale, lattice_mass, w_density_numpy
 from simulator.pipeline.particles import lattice
-from simulator.sph.solver import Solver, make_constants
+from simulator.sph.model import make_constants
+from simulator.sph.solver import Solver
 
 H = 0.1
 

@@ -16,28 +16,20 @@ import warp as wp
 
 import foundation
 import voxelizer
-from voxelizer import fileformat, pipeline
 from foundation.errors import OptionError, ResourceError, SceneError, SimulationError
+from voxelizer import fileformat, pipeline
+
 from ..config import Scene, load_scene
-
-from ..sph import observe
-from . import resume as resume_run
-from ..sph import params as sim_params
-from .inflow import Flows
 from ..output.obstacles import placed_meshes
-from .particles import hydrostatic_densities, in_domain, lattice_count, seed
-from ..sph.solver import Solver
 from ..output.writer import TrajectoryWriter, check_output_path, xdmf_path
+from ..sph import observe
+from ..sph import params as sim_params
+from ..sph.solver import Solver
+from . import resume as resume_run
+from .health import DENSITY_ERROR_WARNING, artefacts, budget, compressed_start, divergence, instability_message
+from .inflow import Flows
+from .particles import hydrostatic_densities, in_domain, lattice_count, seed
 
-#: a frame whose compression (ρ − ρ0)/ρ0 exceeds this warns: the stiffness is too low for the flow
-DENSITY_ERROR_WARNING = 0.03
-#: a particle faster than this times the free-fall speed from the highest start warns: no flow driven by gravity
-#: alone goes there (issue 15's target)
-FREE_FALL_WARNING = 1.5
-#: an energy budget above its start by more than this warns: friction only takes energy out
-ENERGY_GAIN_WARNING = 0.01
-#: beyond this compression, or with particles faster than sound, weakly compressible SPH has diverged
-DENSITY_ERROR_DIVERGED = 0.5
 #: bytes a particle takes while it is seeded (float64 lattice, masks, copies) and on the device (two state buffers,
 #: ids, densities, the sort's ranks: 72 B; with the cell tables and wall samples 136-162 B in dragon_box,
 #: `Solver.device_bytes`): the estimate checked against free memory before seeding
@@ -258,8 +250,8 @@ def _run_scene(scene, out: Path, end_time, device, neighbors, collision, cache_d
         if not checkpoint:
             diag = budget(diagnostics(), None)
             start_energy = previous = diag
-            if solver.n and _compressed_start(diag):  # an emitter's scene may start empty
-                warnings.warn(_compressed_start(diag), stacklevel=2)
+            if solver.n and compressed_start(diag):  # an emitter's scene may start empty
+                warnings.warn(compressed_start(diag), stacklevel=2)
             writer.append(0.0, 0, *with_pressure(solver.state(), params), diag, solver_order=solver.solver_order())
         for frame in range(first_frame, frames + 1):
             first_step = solver.steps_done
@@ -268,9 +260,9 @@ def _run_scene(scene, out: Path, end_time, device, neighbors, collision, cache_d
             else:
                 solver.advance(substeps, dt)
             diag = budget(diagnostics(), start_energy)
-            symptom = _divergence(diag, params)
+            symptom = divergence(diag, params)
             if symptom:
-                raise SimulationError(_instability_message(frame, frame * params.frame_dt, symptom, diag, previous,
+                raise SimulationError(instability_message(frame, frame * params.frame_dt, symptom, diag, previous,
                                                            params, dt))
             samples = observers.collect(first_step, solver.steps_done) if observers else None
             writer.append(frame * params.frame_dt, solver.steps_done, *with_pressure(solver.state(), params), diag,
@@ -286,7 +278,7 @@ def _run_scene(scene, out: Path, end_time, device, neighbors, collision, cache_d
             worst["rescued"] += diag["rescued"]
             worst["energy_gain"] = max(worst["energy_gain"], diag["energy_change"])
             worst["energy_change"] = diag["energy_change"]
-            for message in _artefacts(frame, diag, params, warned):
+            for message in artefacts(frame, diag, params, warned):
                 warnings.warn(message, stacklevel=2)
             if diag["max_density_error"] > DENSITY_ERROR_WARNING and "density" not in warned:
                 warned.add("density")
@@ -320,90 +312,3 @@ def with_pressure(state, params) -> tuple:
     (sph_kernels.pressure_of), float32."""
     x, v, rho = state
     return x, v, rho, sim_params.pressure(rho, params.stiffness, params.rest_density)
-
-
-def budget(diag: dict, start: dict | None) -> dict:
-    """diag with energy_total [J] (kinetic + potential + elastic) and energy_change: its change since `start`
-    (frame 0; None: this is frame 0) over the energy the start could release, its potential energy above the
-    floor plus its kinetic and elastic energy. Friction and viscosity only take energy out: a run may lose it,
-    and a gain is an artefact of the method (issue 15)."""
-    total = diag["energy_kinetic"] + diag["energy_potential"] + diag["energy_elastic"]
-    if start is None:
-        return dict(diag, energy_total=total, energy_change=0.0)
-    if "energy_in" not in diag:
-        return dict(diag, energy_total=total, energy_change=(total - start["energy_total"]) / max(start["energy_total"], 1e-30))
-    # emitters and sinks: what crossed the boundary since the start is counted as the start's (inflow.py)
-    carried = (diag["energy_in"] - start["energy_in"]) - (diag["energy_out"] - start["energy_out"])
-    reference = start["energy_total"] + diag["energy_in"] - start["energy_in"]
-    return dict(diag, energy_total=total, energy_change=(total - start["energy_total"] - carried) / max(reference, 1e-30))
-
-
-def free_fall_speed(params) -> float:
-    """√(2 g H + v0²): the speed of a fall from the highest start to the floor (H: params.column_height) with the
-    fastest initial velocity [m/s]."""
-    g = float(np.linalg.norm(params.gravity))
-    return math.sqrt(2.0 * g * params.column_height + params.initial_speed ** 2)
-
-
-def _compressed_start(diag: dict) -> str:
-    """A warning when the start stores elastic energy that will be released as a blast, else ""."""
-    if diag["energy_elastic"] <= ENERGY_GAIN_WARNING * diag["energy_potential"]:
-        return ""
-    return (f"the start is compressed: {diag['energy_elastic']:.3g} J of elastic energy, "
-            f"{diag['energy_elastic'] / max(diag['energy_potential'], 1e-30):.1%} of the water's potential energy, "
-            "will be released as a blast (overlapping [[fluid]] blocks, or fluid packed against walls)")
-
-
-def _artefacts(frame: int, diag: dict, params, warned: set) -> list:
-    """Warnings (each once a run) for what no physics of the scene explains: a particle outrunning free fall, an
-    energy budget above its start. `warned` collects those given."""
-    out = []
-    fall = free_fall_speed(params)
-    if diag["max_speed"] > FREE_FALL_WARNING * fall and "speed" not in warned:
-        warned.add("speed")
-        out.append(f"frame {frame}: a particle moves at {diag['max_speed']:.3g} m/s, "
-                   f"{diag['max_speed'] / fall:.2f} × the free-fall speed from the highest "
-                   f"start ({fall:.3g} m/s): spray no gravity-driven flow makes, most likely "
-                   "thrown by an impact's pressure spike (weakly compressible SPH without density diffusion; the "
-                   "energy budget in /observables tells whether energy was added)")
-    if diag["energy_change"] > ENERGY_GAIN_WARNING and "energy" not in warned:
-        warned.add("energy")
-        cause = ('the paper\'s formulation ("muller") does not conserve energy: use "consistent"'
-                 if params.formulation == "muller" else "the method added it: a fixed dt near the CFL limit, or a "
-                 "defect worth reporting")
-        out.append(f"frame {frame}: the energy (kinetic + potential + elastic) is {diag['energy_change']:.1%} above "
-                   f"its start, while friction only takes energy out: {cause}")
-    return out
-
-
-def _divergence(diag: dict, params) -> str:
-    """What shows that the state has diverged, or "" when it has not."""
-    if diag["nonfinite"]:
-        return f"the state became NaN or Inf ({diag['nonfinite']} particles)"
-    if diag["max_speed"] > params.sound_speed:
-        return (f"a particle moves at {diag['max_speed']:.3g} m/s, faster than the sound speed "
-                f"{params.sound_speed:.3g} m/s")
-    if diag["max_density_error"] > DENSITY_ERROR_DIVERGED:
-        return f"the fluid is compressed by {diag['max_density_error']:.0%}"
-    return ""
-
-
-def _instability_message(frame, t, symptom, diag, previous, params, dt) -> str:
-    speed = previous["max_speed"]
-    args = (params.h, params.sound_speed, speed, params.viscosity, params.rest_density,
-            float(np.linalg.norm(params.gravity)), params.cfl)
-    limit = sim_params.time_step_limit(*args)
-    with_diffusion = sim_params.time_step_limit(*args, params.density_diffusion)
-    if dt > limit:
-        cause = (f"the time step dt = {dt:.3g} s exceeds the CFL limit {limit:.3g} s "
-                 f"(h = {params.h:.3g} m, sound speed {params.sound_speed:.3g} m/s, last max speed {speed:.3g} m/s); "
-                 "remove [time] dt to use the CFL step")
-    elif dt > with_diffusion:
-        cause = (f"the time step dt = {dt:.3g} s exceeds the density diffusion's limit {with_diffusion:.3g} s "
-                 f"(δ = {params.density_diffusion:g}); remove [time] dt or lower [physics] density_diffusion")
-    else:
-        cause = (f"the time step dt = {dt:.3g} s is within the CFL limit {with_diffusion:.3g} s; check the stiffness "
-                 "and viscosity against the flow")
-    kept = "frame 0 is kept" if frame == 1 else f"frames 0-{frame - 1} are kept"
-    return (f"the run diverged in frame {frame} (t = {t:.4g} s): {symptom}; likely cause: {cause}; "
-            f"{kept}, frame {frame} was not written")

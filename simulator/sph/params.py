@@ -74,11 +74,33 @@ class SimParams:
 
 
 
+# the kernels' normalisations (Müller et al. 2003), written once: the device's constants (model.make_constants)
+# and the host's calibrations below read them
+def poly6_norm(h: float) -> float:
+    """Poly6's 315 / (64 π h⁹): W = norm (h² − r²)³."""
+    return 315.0 / (64.0 * math.pi * h**9)
+
+
+def spiky_norm(h: float) -> float:
+    """Spiky's 15 / (π h⁶): W = norm (h − r)³ (the consistent formulation's density kernel)."""
+    return 15.0 / (math.pi * h**6)
+
+
+def spiky_gradient_norm(h: float) -> float:
+    """Spiky's gradient 45 / (π h⁶): |∇W| = norm (h − r)² (the device takes the density kernel as a third of it)."""
+    return 45.0 / (math.pi * h**6)
+
+
+def viscosity_laplacian_norm(h: float) -> float:
+    """The viscosity kernel's Laplacian 45 / (π h⁶): ∇²W = norm (h − r)."""
+    return 45.0 / (math.pi * h**6)
+
+
 def w_density_numpy(r: np.ndarray, h: float, formulation: str) -> np.ndarray:
     """The density kernel of `formulation` (the same formulas as sph_kernels), for host-side calibration."""
     if formulation == "muller":
-        return 315.0 / (64.0 * math.pi * h**9) * np.clip(h * h - r * r, 0.0, None) ** 3
-    return 15.0 / (math.pi * h**6) * np.clip(h - r, 0.0, None) ** 3
+        return poly6_norm(h) * np.clip(h * h - r * r, 0.0, None) ** 3
+    return spiky_norm(h) * np.clip(h - r, 0.0, None) ** 3
 
 
 def pressure(rho, stiffness: float, rest_density: float) -> np.ndarray:
@@ -103,7 +125,7 @@ def gradient_scale(spacing: float, h: float, mass: float, rest_density: float) -
     grid = np.stack(np.meshgrid(offsets, offsets, offsets, indexing="ij"), axis=-1).reshape(-1, 3)
     r = np.linalg.norm(grid, axis=1)
     r = r[(r > 0) & (r < h)]
-    spiky = 45.0 / (math.pi * h**6)
+    spiky = spiky_gradient_norm(h)
     trace = (mass / rest_density) * float(np.sum(spiky * (h - r) ** 2 * r))  # Σ V (x_j − x_i) · ∇W
     return 3.0 / trace
 

@@ -3,13 +3,7 @@
 # issue 17's per-kernel breakdown (this tree), this tree beside Warp's example, issue 19's emitter cost, then the
 # breakdown of ab08b2c's hand-written walks (same card, same call). gpu_walks.sh then gpu_scaling.sh carry on.
 # Staging as in gpu_walks.sh's header; then, carry [".gpu/b", ".gpu/old"]:   bash benchmarks/gpu_first.sh
-set -u
-[ -d ~/gpu-site/warp ] || bash .gpu/b/install.sh >/dev/null 2>&1
-export PYTHONPATH=~/gpu-site
-R=$(mktemp -d)
-pack() { tar czf "$OUT/results.tgz" -C "$R" .; }
-quiet() { grep -v -i "warn\|^Module" ; }
-nvidia-smi --query-gpu=name,driver_version,memory.total --format=csv,noheader | tee "$R/card.txt"
+source benchmarks/gpu_common.sh
 OLD=$PWD/.gpu/old
 cp benchmarks/step_breakdown.py benchmarks/simulate_bench.py benchmarks/common.py "$OLD/benchmarks/"
 timeout 170 python benchmarks/step_breakdown.py --device cuda --out "$R/step-breakdown-new.json" 2>&1 | quiet | tee "$R/step-breakdown-new.txt" | tail -40

@@ -2,12 +2,7 @@
 # Issue 17: what compiler options buy the neighbour kernels (walks.KERNEL_SETTINGS), one step by kernel at 65k and
 # 1M particles: the defaults, fast math, a register cap of 64 and of 48, and both. One device call (~6 min on an
 # H100: each variant compiles its kernels). Staging as in gpu_walks.sh; a warm machine needs none.
-set -u
-[ -d ~/gpu-site/warp ] || bash .gpu/b/install.sh >/dev/null 2>&1
-export PYTHONPATH=~/gpu-site
-R=$(mktemp -d)
-pack() { tar czf "$OUT/results.tgz" -C "$R" .; }
-nvidia-smi --query-gpu=name,driver_version --format=csv,noheader | tee "$R/card.txt"
+source benchmarks/gpu_common.sh
 run() {  # name, options...
   local name=$1; shift
   timeout 110 python benchmarks/step_breakdown.py --device cuda --steps 100 "$@" --out "$R/step-breakdown-$name.json" \

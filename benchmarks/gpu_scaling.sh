@@ -2,12 +2,7 @@
 # Issue 17: cost from 65,536 to 100M particles (scaling.py), then one step by kernel at support 4 spacings, as one
 # device call. Staging as in gpu_walks.sh (carry [".gpu/b"] for the second call; warm machine: nothing to stage).
 # Everything lands in $OUT/results.tgz.
-set -u
-[ -d ~/gpu-site/warp ] || bash .gpu/b/install.sh >/dev/null 2>&1
-export PYTHONPATH=~/gpu-site
-R=$(mktemp -d)
-pack() { tar czf "$OUT/results.tgz" -C "$R" .; }
-nvidia-smi --query-gpu=name,driver_version,memory.total --format=csv,noheader | tee "$R/card.txt"
+source benchmarks/gpu_common.sh
 ( while sleep 20; do pack; done ) &   # a call cut short still brings back the sizes done
 timeout 480 python benchmarks/scaling.py --device cuda --out "$R/scaling-cuda.json" --chart "$R/scaling.png" 2>&1 \
   | grep -v -i "warn\|^Module"

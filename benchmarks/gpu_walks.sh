@@ -9,13 +9,7 @@
 #   run, carry [".gpu/a"]:               mkdir -p ~/gpu-stage && cp .gpu/a/part00 ~/gpu-stage/
 #   at once after it, carry [".gpu/b", ".gpu/old"]:   bash benchmarks/gpu_walks.sh
 # Everything lands in $OUT/results.tgz (a call brings back at most 8 files), most needed first.
-set -u
-[ -d ~/gpu-site/warp ] || bash .gpu/b/install.sh >/dev/null 2>&1
-export PYTHONPATH=~/gpu-site
-R=$(mktemp -d)
-pack() { tar czf "$OUT/results.tgz" -C "$R" .; }
-quiet() { grep -v -i "warn\|^Module" ; }
-nvidia-smi --query-gpu=name,driver_version --format=csv,noheader | tee "$R/card.txt"
+source benchmarks/gpu_common.sh
 OLD=$PWD/.gpu/old
 cp benchmarks/step_breakdown.py benchmarks/simulate_bench.py benchmarks/common.py "$OLD/benchmarks/"  # same scripts
 # 1. one step by kernel, hand-written walks then generated ones, 65k and 1M (h = 2 spacings)

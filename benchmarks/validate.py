@@ -37,19 +37,10 @@ def physics(sound_factor, density, column_height: float, diffusion=None, initial
     """The scene replacement for [physics]: c0 = sound_factor × √(2 g H) (None: the scene derives it,
     params.SOUND_SPEED_FACTOR), the density model, δ-SPH's δ, the initial density and Monaghan's α (None: the
     scene's default)."""
-    lines = []
-    if wall_friction is not None:
-        lines.append(f"wall_friction = {wall_friction!r}")
-    if alpha is not None:
-        lines.append(f"artificial_viscosity = {alpha!r}")
-    if initial is not None:
-        lines.append(f'initial_density = "{initial}"')
-    if diffusion is not None:
-        lines.append(f"density_diffusion = {diffusion!r}")
-    if sound_factor is not None:
-        lines.append(f"sound_speed = {sound_factor * math.sqrt(2 * 9.81 * column_height)!r}")
-    if density is not None:
-        lines.append(f'density = "{density}"')
+    sound_speed = None if sound_factor is None else sound_factor * math.sqrt(2 * 9.81 * column_height)
+    keys = {"wall_friction": wall_friction, "artificial_viscosity": alpha, "initial_density": initial,
+            "density_diffusion": diffusion, "sound_speed": sound_speed, "density": density}
+    lines = [f"{key} = {json.dumps(value)}" for key, value in keys.items() if value is not None]
     return {"[physics]": "\n".join(["[physics]", *lines])} if lines else {}
 
 

@@ -8,6 +8,7 @@ import json
 import math
 import sys
 import warnings
+from pathlib import Path
 
 import click
 
@@ -123,3 +124,50 @@ def parse_settings(settings) -> dict:
         except tomllib.TOMLDecodeError:
             out[key.strip()] = text.strip()
     return out
+
+
+# options several commands share, each written once (the help says what the option means to that command)
+DEVICE_HELP = "Warp device: cpu, cuda, cuda:N (default: CUDA where present)."
+
+
+def device_option(help_text: str = DEVICE_HELP):
+    return click.option("--device", default=None, help=help_text)
+
+
+def cache_dir_option(help_text: str):
+    """--cache-dir: the voxel files' cache, also $VOXSPH_CACHE."""
+    return click.option("--cache-dir", type=click.Path(path_type=Path, file_okay=False), envvar="VOXSPH_CACHE",
+                        help=help_text)
+
+
+def run_file_argument():
+    return click.argument("run_path", metavar="RUN.h5", type=click.Path(path_type=Path))
+
+
+def frame_options(frame_help: str, frames_help: str):
+    """--frame N and --frames A:B[:STEP] (as `frame_range`): which frames of a run a command reads."""
+    def apply(command):
+        command = click.option("--frames", "frame_range", metavar="A:B[:STEP]", help=frames_help)(command)
+        return click.option("--frame", type=int, help=frame_help)(command)
+    return apply
+
+
+def frames_output_option(example: str, also: str = ""):
+    """-o DIR|PATTERN of a command that writes a file per frame; `example` a pattern, `also` what else it takes."""
+    return click.option("-o", "--output", required=True, metavar="DIR|PATTERN",
+                        help="A folder (files <RUN stem>_<frame>.<format>), a pattern with {frame} such as "
+                             f"{example}, or one file for one frame.{also}")
+
+
+class ToolGroup(click.Group):
+    """A command group whose commands all end their --help with the exit codes."""
+
+    def command(self, *args, **kwargs):
+        kwargs.setdefault("epilog", exit_codes_epilog())
+        return super().command(*args, **kwargs)
+
+
+def tool_group(function):
+    """The `voxelize` / `simulate` group: its commands' help ends with the exit codes; --version names voxsph."""
+    group = click.group(cls=ToolGroup, epilog=exit_codes_epilog())(function)
+    return click.version_option(package_name="voxsph")(group)

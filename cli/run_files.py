@@ -8,25 +8,35 @@ from pathlib import Path
 
 import click
 
-from .common import POSITIVE_NUMBER, check_device, exit_codes_epilog, print_json, quiet_warp, user_errors
+from .common import (
+    POSITIVE_NUMBER,
+    cache_dir_option,
+    check_device,
+    device_option,
+    exit_codes_epilog,
+    frame_options,
+    frames_output_option,
+    print_json,
+    quiet_warp,
+    run_file_argument,
+    user_errors,
+)
 
 
 @click.command("render", epilog=exit_codes_epilog())
-@click.argument("run_path", metavar="RUN.h5", type=click.Path(path_type=Path))
+@run_file_argument()
 @click.option("-o", "--output", type=click.Path(path_type=Path, dir_okay=False),
               help="OUT.png (one frame), OUT.gif or OUT.mp4 (a movie; MP4 needs imageio-ffmpeg). "
                    "Default: <RUN stem>.png here, .gif for several frames.")
-@click.option("--frame", type=int, help="One frame (from 0; -1 is the last). Default: the last, for a PNG.")
-@click.option("--frames", "frame_range", metavar="A:B[:STEP]",
-              help="Frames A to B (B excluded, as in Python) for a movie. Default: all, for a GIF or MP4.")
+@frame_options("One frame (from 0; -1 is the last). Default: the last, for a PNG.",
+               "Frames A to B (B excluded, as in Python) for a movie. Default: all, for a GIF or MP4.")
 @click.option("--color", "quantity", type=click.Choice(("speed", "density", "pressure")), default="speed", show_default=True,
               help="speed: |velocity|; density: (ρ − ρ0)/ρ0; pressure: k (ρ − ρ0) ≥ 0 [Pa]. One scale over all frames drawn.")
 @click.option("--view", type=click.Choice(("x", "y", "z", "iso")), default="z", show_default=True,
               help="Look along x, y or z (orthographic), or from the front-right above (iso).")
 @click.option("--size", default="1000x700", show_default=True, metavar="WxH", help="Picture size in pixels.")
 @click.option("--fps", type=POSITIVE_NUMBER, default=10.0, show_default=True, help="Movie frames per second.")
-@click.option("--cache-dir", type=click.Path(path_type=Path, file_okay=False), envvar="VOXSPH_CACHE",
-              help="Where to look for the run's voxel file when the path it names is gone [env VOXSPH_CACHE].")
+@cache_dir_option("Where to look for the run's voxel file when the path it names is gone [env VOXSPH_CACHE].")
 @click.option("--surface", is_flag=True,
               help="Draw the fluid's surface (splashsurf, as `simulate surface`) and the scene's objects as shaded "
                    "meshes, instead of particles.")
@@ -52,13 +62,10 @@ def render_command(run_path, output, frame, frame_range, quantity, view, size, f
 
 
 @click.command("export", epilog=exit_codes_epilog())
-@click.argument("run_path", metavar="RUN.h5", type=click.Path(path_type=Path))
-@click.option("-o", "--output", required=True, metavar="DIR|PATTERN",
-              help="A folder (files <RUN stem>_<frame>.<format>), a pattern with {frame} such as "
-                   "out/dam_{frame:04d}.ply, or one file for one frame. With --obstacles or --voxels: a folder.")
-@click.option("--frame", type=int, help="One frame (from 0; -1 is the last).")
-@click.option("--frames", "frame_range", metavar="A:B[:STEP]",
-              help="Frames A to B (B excluded). Default: all, or none with --obstacles or --voxels.")
+@run_file_argument()
+@frames_output_option("out/dam_{frame:04d}.ply", " With --obstacles or --voxels: a folder.")
+@frame_options("One frame (from 0; -1 is the last).",
+               "Frames A to B (B excluded). Default: all, or none with --obstacles or --voxels.")
 @click.option("--format", "fmt", type=click.Choice(("ply", "vtk", "obj")),
               help="ply: binary point cloud (splashsurf, MeshLab); vtk: legacy VTK unstructured grid of vertices (ParaView); "
                    "obj: obstacles only. Default: the pattern's suffix, else ply.")
@@ -67,8 +74,7 @@ def render_command(run_path, output, frame, frame_range, quantity, view, size, f
                    "each, instead of frames (add --frame/--frames for both).")
 @click.option("--voxels", is_flag=True,
               help="Write the voxel boundary the run felt (solid voxels' faces towards free space) as <RUN stem>_voxels.<format>.")
-@click.option("--cache-dir", type=click.Path(path_type=Path, file_okay=False), envvar="VOXSPH_CACHE",
-              help="Where to look for the run's voxel file (--voxels) when the path it names is gone [env VOXSPH_CACHE].")
+@cache_dir_option("Where to look for the run's voxel file (--voxels) when the path it names is gone [env VOXSPH_CACHE].")
 @click.option("--json", "as_json", is_flag=True, help="Print the files written as JSON on stdout.")
 def export_command(run_path, output, frame, frame_range, fmt, obstacles, voxels, cache_dir, as_json):
     """Write frames of RUN.h5 as point files, one per frame: position, velocity, density and speed per point;
@@ -105,12 +111,10 @@ def export_command(run_path, output, frame, frame_range, fmt, obstacles, voxels,
 
 
 @click.command("surface", epilog=exit_codes_epilog())
-@click.argument("run_path", metavar="RUN.h5", type=click.Path(path_type=Path))
-@click.option("-o", "--output", required=True, metavar="DIR|PATTERN",
-              help="A folder (files <RUN stem>_<frame>.<format>), a pattern with {frame} such as "
-                   "out/surface_{frame:04d}.ply, or one file for one frame.")
-@click.option("--frame", type=int, help="One frame (from 0; -1 is the last).")
-@click.option("--frames", "frame_range", metavar="A:B[:STEP]", help="Frames A to B (B excluded). Default: all.")
+@run_file_argument()
+@frames_output_option("out/surface_{frame:04d}.ply")
+@frame_options("One frame (from 0; -1 is the last).",
+               "Frames A to B (B excluded). Default: all.")
 @click.option("--format", "fmt", type=click.Choice(("ply", "obj", "vtk")),
               help="ply: binary, normals and speed per vertex (Blender, MeshLab); obj: text, normals; vtk: legacy "
                    "VTK unstructured grid of triangles (ParaView). Default: the pattern's suffix, else ply.")
@@ -158,7 +162,7 @@ def surface_command(run_path, output, frame, frame_range, fmt, particle_radius, 
 
 
 @click.command("probes", epilog=exit_codes_epilog())
-@click.argument("run_path", metavar="RUN.h5", type=click.Path(path_type=Path))
+@run_file_argument()
 @click.option("--scene", "probes_path", type=click.Path(path_type=Path, dir_okay=False),
               help="Evaluate this file's [[probe]], [[gauge]] and [forces] sections on the run's stored frames "
                    "(one sample per frame), instead of reading what the run sampled.")
@@ -167,9 +171,8 @@ def surface_command(run_path, output, frame, frame_range, fmt, particle_radius, 
 @click.option("--plot", "plot_path", type=click.Path(path_type=Path, dir_okay=False),
               help="Draw pressures, gauge levels and forces against time into a PNG.")
 @click.option("--size", default="1200x800", show_default=True, metavar="WxH", help="Plot size in pixels.")
-@click.option("--device", default=None, help="Warp device for --scene: cpu, cuda, cuda:N (default: CUDA where present).")
-@click.option("--cache-dir", type=click.Path(path_type=Path, file_okay=False), envvar="VOXSPH_CACHE",
-              help="Where to look for the run's voxel file (--scene) when the path it names is gone [env VOXSPH_CACHE].")
+@device_option("Warp device for --scene: cpu, cuda, cuda:N (default: CUDA where present).")
+@cache_dir_option("Where to look for the run's voxel file (--scene) when the path it names is gone [env VOXSPH_CACHE].")
 @click.option("--json", "as_json", is_flag=True, help="Print the summary rows as JSON on stdout.")
 def probes_command(run_path, probes_path, csv_path, plot_path, size, device, cache_dir, as_json):
     """Print the probes, gauges and forces of RUN.h5 (min, max and its time, mean, last value per series);

@@ -15,11 +15,13 @@ from simulator.config.numerics import COLLISIONS, NEIGHBORS  # plain tuples: no 
 from . import run_files
 from .common import (
     POSITIVE_NUMBER,
+    cache_dir_option,
     check_device,
-    exit_codes_epilog,
+    device_option,
     parse_settings,
     print_json,
     quiet_warp,
+    tool_group,
     user_errors,
 )
 
@@ -27,25 +29,23 @@ from .common import (
 PROGRESS_LOG_SECONDS = 10.0
 
 
-@click.group(epilog=exit_codes_epilog())
-@click.version_option(package_name="voxsph")
+@tool_group
 def main():
     """Run SPH fluid (Müller 2003) against voxelized static scenes, trajectories to HDF5 + XDMF."""
 
 
-@main.command("scene", epilog=exit_codes_epilog())
+@main.command("scene")
 @click.argument("scene_path", metavar="SCENE", type=click.Path(path_type=Path))
 @click.option("-o", "--output", type=click.Path(path_type=Path, dir_okay=False),
               help="Trajectory file (.h5; an .xmf sidecar is written beside it). Default: [output] path of the "
                    "scene, else <scene name>.h5 here.")
 @click.option("--end-time", type=POSITIVE_NUMBER, help="Simulated seconds (default: the scene's).")
-@click.option("--device", default=None, help="Warp device: cpu, cuda, cuda:N (default: CUDA where present).")
+@device_option()
 @click.option("--neighbors", type=click.Choice(NEIGHBORS), default=NEIGHBORS[0], show_default=True,
               help="sorted: counting sort by cell with the state reordered; linked: the paper's per-cell linked lists.")
 @click.option("--collision", type=click.Choice(COLLISIONS), default=COLLISIONS[0], show_default=True,
               help="swept: the paper's marched collision; point: current position only (fails on thin walls); none.")
-@click.option("--cache-dir", type=click.Path(path_type=Path, file_okay=False), envvar="VOXSPH_CACHE",
-              help="Voxel file cache [env VOXSPH_CACHE].")
+@cache_dir_option("Voxel file cache [env VOXSPH_CACHE].")
 @click.option("--set", "settings", multiple=True, metavar="KEY=VALUE",
               help="Override a scene key, as a sweep does (physics.viscosity=0.002, time.output_rate=200, "
                    "fluid.1.max=[0.2,0.4,0.1]); repeatable; checked like the file; recorded in the run.")
@@ -132,7 +132,7 @@ def scene_command(scene_path, output, end_time, device, neighbors, collision, ca
                "/particles/fluid/position/value)")
 
 
-@main.command("batch", epilog=exit_codes_epilog())
+@main.command("batch")
 @click.argument("sweep_path", metavar="SWEEP", type=click.Path(path_type=Path))
 @click.option("-o", "--output", type=click.Path(path_type=Path, file_okay=False),
               help="Folder of the cases and the summary. Default: [sweep] output, else runs/<sweep name>.")
@@ -141,10 +141,8 @@ def scene_command(scene_path, output, end_time, device, neighbors, collision, ca
                    "Default: a local pool on this machine.")
 @click.option("--workers", type=click.IntRange(min=1),
               help="Local pool size. Default: one worker per visible CUDA card, else one per CPU core.")
-@click.option("--device", default=None,
-              help="cpu, cuda (one worker per card, each pinned to its card) or cuda:N. Default: CUDA where present.")
-@click.option("--cache-dir", type=click.Path(path_type=Path, file_okay=False), envvar="VOXSPH_CACHE",
-              help="Voxel file cache, shared by all workers [env VOXSPH_CACHE].")
+@device_option("cpu, cuda (one worker per card, each pinned to its card) or cuda:N. Default: CUDA where present.")
+@cache_dir_option("Voxel file cache, shared by all workers [env VOXSPH_CACHE].")
 @click.option("--case", "only", multiple=True, metavar="N|ID",
               help="Run only this case (its index from --list, from 0, or its id) here, without Dask: one task "
                    "of a Slurm job array. Repeatable.")

@@ -9,23 +9,24 @@ import click
 from .common import (
     POSITIVE_NUMBER,
     StageBar,
+    cache_dir_option,
     check_device,
-    exit_codes_epilog,
+    device_option,
     print_json,
     quiet_warp,
+    tool_group,
     user_errors,
 )
 
 METHOD_CHOICES = ("conservative", "paper")
 
 
-@click.group(epilog=exit_codes_epilog())
-@click.version_option(package_name="voxsph")
+@tool_group
 def main():
     """Turn meshes and scenes into compressed 1-bit voxel boundary files (.vox), cached per static scene."""
 
 
-@main.command("mesh", epilog=exit_codes_epilog())
+@main.command("mesh")
 @click.argument("input_path", metavar="INPUT", type=click.Path(path_type=Path))
 @click.option("-o", "--output", type=click.Path(path_type=Path, dir_okay=False),
               help="Also write the .vox file here (without it the file stays in the cache; its path is printed).")
@@ -34,9 +35,8 @@ def main():
 @click.option("--method", type=click.Choice(METHOD_CHOICES), default="conservative", show_default=True,
               help="conservative: all depth layers plus every voxel the surface touches; "
                    "paper: the paper's six depth maps only (for comparison).")
-@click.option("--device", default=None, help="Warp device: cpu, cuda, cuda:N (default: CUDA where present).")
-@click.option("--cache-dir", type=click.Path(path_type=Path, file_okay=False), envvar="VOXSPH_CACHE",
-              help="Cache folder [env VOXSPH_CACHE; default $XDG_CACHE_HOME/voxsph or ~/.cache/voxsph].")
+@device_option()
+@cache_dir_option("Cache folder [env VOXSPH_CACHE; default $XDG_CACHE_HOME/voxsph or ~/.cache/voxsph].")
 @click.option("--no-cache", is_flag=True, help="Neither read nor write the cache (needs -o).")
 @click.option("--json", "as_json", is_flag=True, help="Print a machine-readable summary on stdout.")
 def mesh_command(input_path, output, resolution, voxel_size, method, device, cache_dir, no_cache, as_json):
@@ -104,7 +104,7 @@ def _describe(s: dict) -> str:
     return "\n".join(lines)
 
 
-@main.command("info", epilog=exit_codes_epilog())
+@main.command("info")
 @click.argument("path", type=click.Path(path_type=Path))
 @click.option("--json", "as_json", is_flag=True, help="Print the header as JSON on stdout.")
 def info_command(path, as_json):
@@ -133,7 +133,7 @@ def info_command(path, as_json):
         click.echo("  no labels plane (format 1): voxels are not attributed to objects")
 
 
-@main.command("show", epilog=exit_codes_epilog())
+@main.command("show")
 @click.argument("path", metavar="FILE.vox", type=click.Path(path_type=Path))
 @click.option("-o", "--output", type=click.Path(path_type=Path, dir_okay=False),
               help="PNG to write. Default: <FILE stem>.png here.")

@@ -11,6 +11,7 @@ from __future__ import annotations
 import copy
 import json
 import math
+import re
 import tomllib
 from pathlib import Path
 
@@ -22,6 +23,9 @@ POSITIVE = (lambda v: NUMBER[0](v) and v > 0, "a positive number")
 NONNEG = (lambda v: NUMBER[0](v) and v >= 0, "a number ≥ 0")
 VEC3 = (lambda v: isinstance(v, list) and len(v) == 3 and all(NUMBER[0](x) for x in v), "a list of 3 numbers")
 STRING = (lambda v: isinstance(v, str) and v != "", "a non-empty string")
+#: an object's, an observation's or a nozzle's name: it names an HDF5 group
+NAME = (lambda v: isinstance(v, str) and re.fullmatch(r"[A-Za-z0-9_.+-]{1,64}", v) is not None,
+        "a name of 1-64 letters, digits and _ . + - (it names an HDF5 group)")
 BOX = (lambda v: isinstance(v, dict) and set(v) == {"min", "max"} and VEC3[0](v["min"]) and VEC3[0](v["max"])
        and all(a < b for a, b in zip(v["min"], v["max"])), "a table {min = [x, y, z], max = [x, y, z]} with min < max")
 

@@ -111,20 +111,21 @@ def find_crossings(verts: wp.array(dtype=wp.vec3d), tris: wp.array(dtype=wp.vec3
 
 
 @wp.func
+def column_voxel(axis: int, ib: int, ic: int, k: int) -> wp.vec3i:
+    """(i, j, l) of voxel k of column (ib, ic) along `axis`: ib, ic index the axes (axis + 1) % 3, (axis + 2) % 3."""
+    v = wp.vec3i(ib, ic, k)
+    if axis == 0:
+        v = wp.vec3i(k, ib, ic)
+    elif axis == 1:
+        v = wp.vec3i(ic, k, ib)
+    return v
+
+
+@wp.func
 def voxel_index(axis: int, ib: int, ic: int, k: int, ny: int, nz: int) -> int:
     """Flat index of voxel k of column (ib, ic) along `axis`."""
-    i = k
-    j = ib
-    l = ic
-    if axis == 1:
-        i = ic
-        j = k
-        l = ib
-    elif axis == 2:
-        i = ib
-        j = ic
-        l = k
-    return (i * ny + j) * nz + l
+    v = column_voxel(axis, ib, ic, k)
+    return (v[0] * ny + v[1]) * nz + v[2]
 
 
 @wp.func

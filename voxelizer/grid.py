@@ -33,6 +33,16 @@ class GridSpec:
     def count(self) -> int:
         return self.shape[0] * self.shape[1] * self.shape[2]
 
+    @property
+    def upper(self) -> np.ndarray:
+        """World position of the grid's upper corner (3,) [m]: origin + shape · voxel_size."""
+        return np.asarray(self.origin) + np.asarray(self.shape) * self.voxel_size
+
+    def voxel_of(self, points: np.ndarray) -> np.ndarray:
+        """The voxel (i, j, k) (N, 3) int64 holding each world point (N, 3) [m], found as the simulator's kernels
+        find it, ⌊(x − origin) · (1 / d)⌋ in float64 (outside the grid: indices below 0 or ≥ shape)."""
+        return np.floor((np.asarray(points, np.float64) - np.asarray(self.origin)) * (1.0 / self.voxel_size)).astype(np.int64)
+
     def to_index_space(self, points: np.ndarray) -> np.ndarray:
         """World points (N, 3) [m] to continuous voxel coordinates (N, 3), float64; voxel i spans [i, i+1)."""
         return (np.asarray(points, dtype=np.float64) - np.asarray(self.origin)) / self.voxel_size
@@ -130,6 +140,13 @@ class VoxelGrid:
     @property
     def voxel_size(self) -> float:
         return self.spec.voxel_size
+
+    @property
+    def upper(self) -> np.ndarray:
+        return self.spec.upper
+
+    def voxel_of(self, points: np.ndarray) -> np.ndarray:
+        return self.spec.voxel_of(points)
 
     def solid(self) -> np.ndarray:
         """Voxels no fluid may enter: interior ∪ boundary, bool (nx, ny, nz)."""

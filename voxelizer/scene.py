@@ -10,13 +10,12 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import re
 from pathlib import Path
 
 import numpy as np
 
 from foundation.errors import SceneError
-from foundation.tables import BOX, POSITIVE, STRING, VEC3, one_of, read_toml, section
+from foundation.tables import BOX, NAME, POSITIVE, STRING, VEC3, one_of, read_toml, section
 
 FLUID_SIDES = ("outside", "inside")
 #: the name of the domain's walls among the objects that feel forces (simulator/sph/observe.py)
@@ -82,9 +81,6 @@ _SCALE = (lambda v: POSITIVE[0](v) or (VEC3[0](v) and all(x > 0 for x in v)),
 _SCENE_NAME = (lambda v: isinstance(v, str) and 0 < len(v) <= 200 and v not in (".", "..")
                and not any(c in v for c in "/\\") and all(c.isprintable() for c in v),
                "a name of 1-200 printable characters without / or \\ (it names the default output file)")
-#: an object's or an observation's name: it names an HDF5 group
-NAME = (lambda v: isinstance(v, str) and re.fullmatch(r"[A-Za-z0-9_.+-]{1,64}", v) is not None,
-        "a name of 1-64 letters, digits and _ . + - (it names an HDF5 group)")
 
 SCHEMA = {
     "scene": {"name": (_SCENE_NAME, None), "description": ((lambda v: isinstance(v, str), "a string"), ""),

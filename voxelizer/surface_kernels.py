@@ -12,6 +12,8 @@ Voxels are stored flat, C order over (i, j, k): index (i · ny + j) · nz + k.
 
 import warp as wp
 
+from .column_kernels import column_voxel
+
 
 @wp.func
 def axis_separation(v0: wp.vec3d, v1: wp.vec3d, v2: wp.vec3d, ax: wp.vec3d) -> wp.float64:
@@ -133,17 +135,10 @@ def mark_surface(verts: wp.array(dtype=wp.vec3d), tris: wp.array(dtype=wp.vec3i)
     rc = touch_range(lo_c, hi_c, shape[c])
     half = wp.float64(0.5)
     for ic in range(rc[0], rc[1] + 1):
-        i = ia
-        j = ib
-        k = ic
-        if c == 0:
-            i = ic
-            j = ia
-            k = ib
-        elif c == 1:
-            i = ib
-            j = ic
-            k = ia
+        v = column_voxel(c, ia, ib, ic)  # voxel ic of the column (ia, ib) along c
+        i = v[0]
+        j = v[1]
+        k = v[2]
         centre = wp.vec3d(wp.float64(i) + half, wp.float64(j) + half, wp.float64(k) + half)
         sep = box_triangle_separation(v0 - centre, v1 - centre, v2 - centre)
         idx = (i * shape[1] + j) * shape[2] + k

@@ -15,8 +15,7 @@ import dataclasses
 import numpy as np
 
 from foundation.errors import SceneError
-from foundation.tables import NONNEG, POSITIVE, VEC3, one_of, section
-from voxelizer.scene import NAME
+from foundation.tables import NAME, NONNEG, POSITIVE, VEC3, one_of, section
 
 FACES = ("x-", "x+", "y-", "y+", "z-", "z+")
 _PAIR = (lambda v: isinstance(v, list) and len(v) == 2 and all(POSITIVE[0](x) for x in v),

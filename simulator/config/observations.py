@@ -10,8 +10,7 @@ import dataclasses
 import numpy as np
 
 from foundation.errors import SceneError
-from foundation.tables import POSITIVE, VEC3, section
-from voxelizer.scene import NAME
+from foundation.tables import NAME, POSITIVE, VEC3, section
 
 #: points of one [[probe]]: each is a thread of the sampling kernel and a column of its HDF5 dataset
 MAX_PROBE_POINTS = 100_000

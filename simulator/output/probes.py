@@ -73,7 +73,7 @@ def evaluate_on_frames(path, probes_path, *, device=None, cache_directory=None) 
         steps = f["particles/fluid/position/step"][:]
     first = run.frame(0)
     live = runfile.live_rows(first["position"])
-    upper = np.asarray(grid.origin) + np.asarray(grid.shape) * grid.voxel_size
+    upper = grid.upper
     solver = Solver(params, first["position"][live], first["velocity"][live],
                     np.frombuffer(fileformat.pack_bits(grid.solid()), np.uint8), grid.shape, grid.origin,
                     grid.voxel_size, (np.asarray(grid.origin), upper), neighbors=run.attributes.get("neighbors", "sorted"),

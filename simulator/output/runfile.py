@@ -186,7 +186,7 @@ def domain_box(run: Run, grid, positions: np.ndarray) -> tuple[np.ndarray, np.nd
     """(lower, upper) [m] of the walls: the voxel grid's, else the scene's domain, else the particles' bounds."""
     if grid is not None:
         lower = np.asarray(grid.origin)
-        return lower, lower + np.asarray(grid.shape) * grid.voxel_size, "grid"
+        return lower, grid.upper, "grid"
     domain = run.scene().get("scene", {}).get("domain")
     if domain:
         return np.asarray(domain["min"], float), np.asarray(domain["max"], float), "scene"

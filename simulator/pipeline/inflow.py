@@ -35,7 +35,7 @@ class Flows:
         self.nozzles = [self._inside(resolve(e, scene.particle_spacing, end, f"{scene.path}: "), grid, scene.path)
                         for e in scene.emitters]
         lower = np.asarray(grid.origin, float)
-        upper = lower + np.asarray(grid.shape) * grid.voxel_size
+        upper = grid.upper
         self.sinks = [sink.box_in(lower, upper, params.h) for sink in scene.sinks]
         self.layers = [0] * len(self.nozzles)
         self.mass, self.gravity, self.floor = params.mass, np.asarray(params.gravity, float), floor

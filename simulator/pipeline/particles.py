@@ -45,7 +45,7 @@ def lattice_count(lower, upper, spacing: float, grid: VoxelGrid) -> int:
 
 def in_domain(block, grid: VoxelGrid) -> tuple[np.ndarray, np.ndarray]:
     """The part of a fluid block inside the grid, (lower, upper) [m] (empty when min ≥ max on an axis)."""
-    top = np.asarray(grid.origin, float) + np.asarray(grid.shape) * grid.voxel_size
+    top = grid.upper
     return np.maximum(block.lower, grid.origin), np.minimum(block.upper, top)
 
 
@@ -54,7 +54,7 @@ def where_free(points: np.ndarray, grid: VoxelGrid, solid=None) -> tuple[np.ndar
     positions in float32 and find voxels as (x - origin) · (1 / d) in float64: decided here the same way, or a point
     on a voxel face could start in a voxel the kernels call solid. solid: grid.solid(), when the caller has it."""
     points = np.asarray(points, np.float32).astype(np.float64)
-    idx = np.floor((points - np.asarray(grid.origin)) * (1.0 / grid.voxel_size)).astype(np.int64)
+    idx = grid.voxel_of(points)
     inside = np.all((idx >= 0) & (idx < np.asarray(grid.shape)), axis=1)
     free = inside.copy()
     solid = grid.solid() if solid is None else solid
@@ -130,7 +130,7 @@ def hydrostatic_densities(positions, velocities, block_of, spacing: float, grid:
         run_id = np.cumsum(new_run) - 1
         bottoms = order[new_run]
         below = x[bottoms] - up * spacing
-        idx = np.floor((below - np.asarray(grid.origin)) / grid.voxel_size).astype(np.int64)
+        idx = grid.voxel_of(below)
         outside = np.any((idx < 0) | (idx >= shape), axis=1)
         inside = np.clip(idx, 0, shape - 1)
         supported = outside | solid[inside[:, 0], inside[:, 1], inside[:, 2]]

@@ -83,7 +83,7 @@ def prepare(scene_path, *, device=None, neighbors="sorted", collision="swept", c
                          f"comes from the sound speed {params.sound_speed:.3g} m/s and h; check [physics] stiffness / "
                          "sound_speed and [time] dt, or raise [time] output_rate")
     substeps = max(int(math.ceil(per_frame - 1e-9)), 1)
-    upper = np.asarray(grid.origin) + np.asarray(grid.shape) * grid.voxel_size
+    upper = grid.upper
     solid_packed = np.frombuffer(fileformat.pack_bits(grid.solid()), np.uint8)
     densities = None
     if params.initial_density == "hydrostatic":

@@ -114,9 +114,8 @@ def plan(probes, gauges, forces, object_names, spacing: float, grid, dt: float, 
 
 
 def _check_free(point, grid, solid, where: str, what: str) -> None:
-    idx = np.floor((np.asarray(point, np.float64) - np.asarray(grid.origin)) / grid.voxel_size).astype(int)
-    lower = np.asarray(grid.origin)
-    upper = lower + np.asarray(grid.shape) * grid.voxel_size
+    idx = grid.voxel_of(np.asarray(point, np.float64)[None])[0]
+    lower, upper = np.asarray(grid.origin), grid.upper
     if np.any(idx < 0) or np.any(idx >= np.asarray(grid.shape)):
         raise SceneError(f"{where}: {what} {list(point)} lies outside the domain "
                          f"{lower.round(6).tolist()} to {upper.round(6).tolist()}; move it into the fluid's space")
@@ -204,7 +203,7 @@ class Observers:
         """The object of each wall sample: the label of its voxel (0, the domain, outside the grid)."""
         if labels is None or len(sample_x) == 0:
             return np.zeros(len(sample_x), np.int64)
-        idx = np.floor((sample_x.astype(np.float64) - np.asarray(grid.origin)) / grid.voxel_size).astype(np.int64)
+        idx = grid.voxel_of(sample_x)
         inside = np.all((idx >= 0) & (idx < np.asarray(grid.shape)), axis=1)
         out = np.zeros(len(sample_x), np.int64)
         out[inside] = labels[idx[inside, 0], idx[inside, 1], idx[inside, 2]]

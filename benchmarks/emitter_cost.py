@@ -11,7 +11,6 @@ Prints a table; writes benchmarks/results/emitter-cost-<device>.json.
 
 from __future__ import annotations
 
-import argparse
 import json
 import platform
 import tempfile
@@ -19,7 +18,7 @@ import time
 import tomllib
 from pathlib import Path
 
-from common import ROOT  # noqa: E402  (puts the repository on sys.path, quiets Warp)
+from common import ROOT, benchmark_arguments  # noqa: E402  (puts the repository on sys.path, quiets Warp)
 
 import warp as wp  # noqa: E402
 
@@ -45,11 +44,8 @@ def variant_scene(base: Path, name: str, frames: int) -> Path:
 
 
 def main():
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--device", default=None)
-    parser.add_argument("--size", type=float, default=16.0, help="multiple of dragon_box's 65,536 particles")
+    parser = benchmark_arguments(__doc__, size=16.0)
     parser.add_argument("--frames", type=int, default=6, help="frames timed per repeat")
-    parser.add_argument("--out", type=Path, default=None)
     args = parser.parse_args()
     wp.init()
     device = wp.get_device(args.device).alias

@@ -2,15 +2,10 @@
 # Issue 17: this tree (generated, clipped walks, fused passes, smaller cell tables: 45567ff …) against ab08b2c (hand-written walks),
 # same card, same call, measured by the same scripts; then the leftovers of issues 16 and 15 (gpu_resume.sh's list).
 #
-# Staging, from the project root:
-#   ../shared/gpu/make-parts pytest pluggy iniconfig networkx   (it empties .gpu: make .gpu/old after it)
-#   rm -rf .gpu/old && mkdir -p .gpu/old && git archive ab08b2c simulator voxelizer cli benchmarks scenes | tar x -C .gpu/old
-#   rm -rf .gpu/old/benchmarks/results .gpu/old/benchmarks/charts
-#   run, carry [".gpu/a"]:               mkdir -p ~/gpu-stage && cp .gpu/a/part00 ~/gpu-stage/
-#   at once after it, carry [".gpu/b", ".gpu/old"]:   bash benchmarks/gpu_walks.sh
+# Staging: benchmarks/gpu_stage.sh's header (the last call: carry [".gpu/b"], bash benchmarks/gpu_walks.sh).
 # Everything lands in $OUT/results.tgz (a call brings back at most 8 files), most needed first.
 source benchmarks/gpu_common.sh
-OLD=$PWD/.gpu/old
+OLD=~/gpu-stage/old
 cp benchmarks/step_breakdown.py benchmarks/simulate_bench.py benchmarks/common.py "$OLD/benchmarks/"  # same scripts
 # 1. one step by kernel, hand-written walks then generated ones, 65k and 1M (h = 2 spacings)
 # (this tree first: a call cut short by the device budget still brings back its numbers)

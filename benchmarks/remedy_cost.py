@@ -11,7 +11,6 @@ benchmarks/results/remedy-cost-<device>.json and prints a table.
 
 from __future__ import annotations
 
-import argparse
 import json
 import platform
 import tempfile
@@ -19,7 +18,7 @@ import time
 import tomllib
 from pathlib import Path
 
-from common import ROOT  # noqa: E402  (puts the repository on sys.path, quiets Warp)
+from common import ROOT, benchmark_arguments  # noqa: E402  (puts the repository on sys.path, quiets Warp)
 
 import warp as wp  # noqa: E402
 
@@ -46,13 +45,10 @@ def variant_scene(base: Path, variant: str) -> Path:
 
 
 def main():
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--device", default=None)
-    parser.add_argument("--size", type=float, default=16.0, help="multiple of dragon_box's 65,536 particles")
+    parser = benchmark_arguments(__doc__, size=16.0)
     parser.add_argument("--steps", type=int, default=300)
     parser.add_argument("--repeats", type=int, default=2)
     parser.add_argument("--variants", default=VARIANTS)
-    parser.add_argument("--out", type=Path, default=None)
     args = parser.parse_args()
     wp.init()
     device = wp.get_device(args.device).alias

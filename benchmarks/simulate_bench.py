@@ -9,7 +9,6 @@ the kernels and captures the CUDA graph; the device is synchronised around the t
 
 from __future__ import annotations
 
-import argparse
 import json
 import platform
 import tempfile
@@ -17,7 +16,7 @@ import time
 from pathlib import Path
 
 
-from common import ROOT  # noqa: E402  (puts the repository on sys.path, quiets Warp)
+from common import ROOT, benchmark_arguments  # noqa: E402  (puts the repository on sys.path, quiets Warp)
 
 import warp as wp  # noqa: E402
 
@@ -92,13 +91,10 @@ def time_example(path: Path, particles: int, frames: int, device: str) -> dict:
 
 
 def main():
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--device", default=None)
-    parser.add_argument("--sizes", default="1,16", help="multiples of dragon_box's 65,536 particles")
+    parser = benchmark_arguments(__doc__, sizes="1,16")
     parser.add_argument("--steps", type=int, default=200)
     parser.add_argument("--example", type=Path, default=None, help="path of Warp's example_sph.py")
     parser.add_argument("--example-frames", type=int, default=3)
-    parser.add_argument("--out", type=Path, default=None)
     args = parser.parse_args()
     wp.init()
     device = wp.get_device(args.device).alias

@@ -17,7 +17,6 @@ Writes benchmarks/results/step-breakdown-<device>.json and prints a table per si
 
 from __future__ import annotations
 
-import argparse
 import collections
 import json
 import platform
@@ -28,7 +27,7 @@ from pathlib import Path
 import numpy as np
 from scipy.spatial import cKDTree
 
-from common import ROOT  # noqa: E402  (puts the repository on sys.path, quiets Warp)
+from common import ROOT, benchmark_arguments  # noqa: E402  (puts the repository on sys.path, quiets Warp)
 
 import warp as wp  # noqa: E402
 
@@ -88,14 +87,11 @@ def breakdown(scene: Path, device: str, steps: int, cache: Path) -> dict:
 
 
 def main():
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--device", default=None)
-    parser.add_argument("--sizes", default="1,16", help="multiples of dragon_box's 65,536 particles")
+    parser = benchmark_arguments(__doc__, sizes="1,16")
     parser.add_argument("--steps", type=int, default=100)
     parser.add_argument("--smoothing-ratio", type=float, default=None, help="h over the spacing (default: the scene's, 2)")
     parser.add_argument("--fast-math", action="store_true", help="compile the neighbour kernels with fast math")
     parser.add_argument("--max-registers", type=int, default=None, help="cap the neighbour kernels' registers")
-    parser.add_argument("--out", type=Path, default=None)
     args = parser.parse_args()
     settings = {}
     if args.fast_math:

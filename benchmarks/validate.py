@@ -100,6 +100,20 @@ def tank(directory: Path, spacing: float, end: float, device: str, **extra) -> d
             "final_profile": profiles[-1]}
 
 
+def dam_break_line(row: dict, spacing: float) -> str:
+    errs = ", ".join(f"{k[-12:]} {v['rms_relative_error']:.1%}" for k, v in row["front_error"].items())
+    return (f"dam_break s={spacing} n={row['particles']}: front RMS {errs}; max density error "
+            f"{row['max_density_error']:.1%} (T ≤ 3: {row['max_density_error_compared']:.1%}); front at the 99% "
+            f"quantile {row['front_rms_quantile_99']:.1%} ({row['wall_s']:.0f} s)")
+
+
+def tank_line(row: dict, spacing: float, end: float) -> str:
+    p = row["final_profile"]
+    return (f"tank_at_rest s={spacing} {end:g} s: surface {row['surface'][0]:.4f} -> {row['surface'][-1]:.4f} m "
+            f"(block top 0.3), pressure/hydrostatic worst interior {p['worst_interior']:.1%}, near wall "
+            f"{p['worst_near_wall']:.1%}, last max speed {row['max_displacement_speed'][-1]:.4f} m/s")
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--device", default=None)
@@ -142,28 +156,22 @@ def main():
     def save():  # after every case: a run cut short keeps what it measured
         out.write_text(json.dumps(report, indent=1))
 
+    def settings(column_height):  # the scene's [physics] for the options given, c0 from the column's height
+        return physics(args.sound_factor, args.density, column_height, args.density_diffusion, args.initial_density,
+                       args.artificial_viscosity, args.wall_friction)
+
+    def record(row):
+        rows.append(row)
+        save()
+        return row
+
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         for spacing in (float(s) for s in args.spacings.split(",") if s.strip()):
-            row = dam_break(tmp, spacing, device, **physics(args.sound_factor, args.density, 0.4, args.density_diffusion,
-                                                             args.initial_density, args.artificial_viscosity,
-                                                             args.wall_friction))
-            rows.append(row)
-            save()
-            errs = ", ".join(f"{k[-12:]} {v['rms_relative_error']:.1%}" for k, v in row["front_error"].items())
-            print(f"dam_break s={spacing} n={row['particles']}: front RMS {errs}; max density error "
-                  f"{row['max_density_error']:.1%} (T ≤ 3: {row['max_density_error_compared']:.1%}); front at the 99% quantile {row['front_rms_quantile_99']:.1%} ({row['wall_s']:.0f} s)", flush=True)
+            print(dam_break_line(record(dam_break(tmp, spacing, device, **settings(0.4))), spacing), flush=True)
         if args.tank_end > 0:  # 0: dam break only
-            row = tank(tmp, args.tank_spacing, args.tank_end, device, **physics(args.sound_factor, args.density, 0.3, args.density_diffusion,
-                                                                               args.initial_density,
-                                                                               args.artificial_viscosity,
-                                                                               args.wall_friction))
-            rows.append(row)
-            save()
-            p = row["final_profile"]
-            print(f"tank_at_rest s={args.tank_spacing} {args.tank_end:g} s: surface {row['surface'][0]:.4f} -> "
-                  f"{row['surface'][-1]:.4f} m (block top 0.3), pressure/hydrostatic worst interior {p['worst_interior']:.1%}, "
-                  f"near wall {p['worst_near_wall']:.1%}, last max speed {row['max_displacement_speed'][-1]:.4f} m/s", flush=True)
+            row = record(tank(tmp, args.tank_spacing, args.tank_end, device, **settings(0.3)))
+            print(tank_line(row, args.tank_spacing, args.tank_end), flush=True)
     print(f"wrote {out}")
 
 

@@ -80,10 +80,9 @@ def export_command(run_path, output, frame, frame_range, fmt, obstacles, voxels,
     """Write frames of RUN.h5 as point files, one per frame: position, velocity, density and speed per point;
     or (--obstacles, --voxels) the scene's objects as meshes. The HDF5 file and its .xmf sidecar (which shows the
     obstacles too) stay the main format; these are for tools that read PLY, VTK or OBJ."""
+    from foundation.errors import OptionError
     from simulator.output.export import export
     from simulator.output.obstacles import export_obstacles
-
-    from foundation.errors import OptionError
 
     summary = {}
     frames_too = not (obstacles or voxels) or frame is not None or frame_range is not None

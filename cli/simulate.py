@@ -64,8 +64,8 @@ def scene_command(scene_path, output, end_time, device, neighbors, collision, ca
     quiet_warp()
     from tqdm import tqdm
 
-    from simulator.pipeline.run import run_scene
     from simulator.config import load_scene
+    from simulator.pipeline.run import run_scene
 
     terminal = sys.stderr.isatty()
     bar = tqdm(total=None, file=sys.stderr, disable=quiet or not terminal, leave=False, unit="frame")

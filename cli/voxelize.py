@@ -50,8 +50,8 @@ def mesh_command(input_path, output, resolution, voxel_size, method, device, cac
     if no_cache and output is None:
         raise click.UsageError("--no-cache needs -o/--output")
     quiet_warp()
-    from voxelizer import pipeline
     from simulator.config import load_scene
+    from voxelizer import pipeline
 
     with user_errors():
         check_device(device)

@@ -9,8 +9,8 @@ from __future__ import annotations
 
 import importlib.util
 import os
-import sys
 import re
+import sys
 import tempfile
 from pathlib import Path
 

@@ -17,6 +17,7 @@ from simulator.sph.params import lattice_mass
 from simulator.pipeline.run import prepare, run_scene
 from foundation.errors import SceneError
 from simulator.config import Probe
+from voxelizer.grid import GridSpec, VoxelGrid
 
 SPACING = 0.02
 SURFACE = 0.30  # the seeded column's height: the weight above a depth is ρ0 g (SURFACE − y) per area
@@ -286,11 +287,9 @@ def test_cuda_graphs_sample_what_plain_launches_sample(tmp_path, neighbors):
 
 
 def test_sample_buffers_too_large_for_the_device_are_refused_before_allocating():
-    class Grid:
-        origin, voxel_size, shape = (0.0, 0.0, 0.0), 0.1, (10, 10, 10)
-
-        def solid(self):
-            return np.zeros(self.shape, bool)
+    def Grid():  # an empty 1 m box of 10 cm voxels
+        empty = np.zeros((10, 10, 10), bool)
+        return VoxelGrid(GridSpec((10, 10, 10), (0.0, 0.0, 0.0), 0.1), empty, empty)
 
     points = tuple((0.55, 0.55, 0.55) for _ in range(100_000))
     with pytest.raises(SceneError, match=r"would take 6\.7 GiB on the device \(at most 2 GiB\)"):

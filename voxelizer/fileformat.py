@@ -21,6 +21,7 @@ import zstandard
 
 from foundation.errors import InputFileError, VoxFileError
 from foundation.files import write_atomic
+
 from .grid import FLOAT32_STEPS, GridSpec, VoxelGrid, grid_reach
 
 MAGIC = b"VOXSPH\x1a\n"

@@ -15,9 +15,10 @@ import time
 import numpy as np
 import warp as wp
 
-from . import column_kernels, combine_kernels, surface_kernels
 from foundation import available_host_memory
 from foundation.errors import ResourceError
+
+from . import column_kernels, combine_kernels, surface_kernels
 from .geometry import Soup
 from .grid import GridSpec
 

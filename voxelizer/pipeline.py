@@ -20,10 +20,10 @@ import trimesh
 import warp as wp
 
 from foundation import __version__
+from foundation.errors import InputFileError, SceneError, VoxFileError
 from foundation.files import write_atomic
 
 from . import cache, fileformat, geometry, labelling, methods
-from foundation.errors import InputFileError, SceneError, VoxFileError
 from .grid import DEFAULT_MARGIN_VOXELS, GridSpec, VoxelGrid, fit_grid
 from .scene import Scene
 

@@ -14,9 +14,9 @@ from matplotlib.colors import ListedColormap
 from matplotlib.patches import Patch
 
 from foundation import picture
+from foundation.errors import OptionError
 
 from . import fileformat
-from foundation.errors import OptionError
 from .grid import VoxelGrid
 
 DEFAULT_SIZE = (1500, 900)

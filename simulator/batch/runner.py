@@ -32,8 +32,8 @@ from foundation import __version__, quiet_warp
 from foundation.errors import OptionError, VoxsphError
 from foundation.files import file_lock, write_atomic
 
-from . import pool, summary
 from ..output import statistics
+from . import pool, summary
 from .sweep import Sweep
 
 MARKER = "case.json"

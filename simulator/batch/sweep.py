@@ -21,9 +21,9 @@ import numpy as np
 from foundation.errors import InputFileError, SceneError
 from foundation.tables import read_toml
 
+from ..config import Scene, load_scene, numerics, override_keys
 from ..output import statistics
 from . import summary
-from ..config import Scene, load_scene, numerics, override_keys
 
 #: bump when the hashed content changes meaning: every case of every sweep then runs again (2: the calibrated
 #: pressure gradient, the CFL default 0.8 and the physics.density key change every result; 3: the sound speed's

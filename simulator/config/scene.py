@@ -11,8 +11,8 @@ import dataclasses
 import json
 from pathlib import Path
 
-from foundation.errors import SceneError
 from foundation import tables
+from foundation.errors import SceneError
 from foundation.tables import NONNEG, POSITIVE, VEC3, one_of, read_toml
 from voxelizer import scene as geometry
 

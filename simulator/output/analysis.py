@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+
 import h5py
 import numpy as np
 
@@ -96,7 +97,6 @@ def emitted_starts(scene_text: str, spacing: float, up: int = 1) -> tuple:
     import tomllib
 
     from ..config import emitters_from
-
     from ..sph.emitters import nozzle_points
 
     emitters = emitters_from(tomllib.loads(scene_text), "the run's scene")

@@ -12,11 +12,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from voxelizer import geometry
 from foundation.errors import GeometryError, InputFileError, OptionError, RunFileError, SceneError
 from foundation.files import write_atomic
-from ..config import Scene, scene_from_dict
+from voxelizer import geometry
 
+from ..config import Scene, scene_from_dict
 from . import meshfile
 from .runfile import Run, find_voxel_file, open_run
 

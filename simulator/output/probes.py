@@ -16,15 +16,15 @@ import h5py
 import numpy as np
 
 from foundation import picture
-from voxelizer import fileformat
 from foundation.errors import InputFileError
-from ..config import load_observations
+from voxelizer import fileformat
 from voxelizer.scene import object_names
 
+from ..config import load_observations
 from ..sph import observe
-from . import runfile, statistics
 from ..sph.params import SimParams
 from ..sph.solver import Solver
+from . import runfile, statistics
 
 KINDS = ("probes", "gauges", "forces")
 #: the quantities `summarise` shows per kind (the CSV holds every one), and whether it shows a vector's components

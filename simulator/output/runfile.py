@@ -16,8 +16,8 @@ import h5py
 import numpy as np
 
 import voxelizer
-from voxelizer import cache
 from foundation.errors import InputFileError, OptionError, RunFileError, VoxFileError
+from voxelizer import cache
 
 POSITION = "particles/fluid/position"
 #: the per-particle series every run holds: name → the shape of one particle's value

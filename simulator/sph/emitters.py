@@ -16,8 +16,8 @@ import math
 import numpy as np
 
 from foundation.errors import SceneError
-from ..config.flows import Emitter
 
+from ..config.flows import Emitter
 
 #: a layer larger than this is a typo (a radius in mm, a size in the wrong unit), not a nozzle
 MAX_NOZZLE_POINTS = 10_000_000

@@ -15,9 +15,8 @@ import math
 import numpy as np
 import warp as wp
 
-from .cells import CELL_REACH, CellGrid, cell_index, cell_of
 from ..config.numerics import NEIGHBORS as METHODS
-
+from .cells import CELL_REACH, CellGrid, cell_index, cell_of
 
 
 @wp.kernel

@@ -26,8 +26,8 @@ from typing import Any
 
 import warp as wp
 
-from .cells import CELL_REACH, CellGrid, cell_index, cell_of, in_cells
 from ..config.numerics import NEIGHBORS as METHODS
+from .cells import CELL_REACH, CellGrid, cell_index, cell_of, in_cells
 
 #: what every generated kernel is compiled with beyond the defaults: wp.kernel's keywords (`module_options`, e.g.
 #: {"fast_math": True}; `cuda_max_registers`). Empty for runs; a benchmark sets it before the first kernel is made

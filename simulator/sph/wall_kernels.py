@@ -11,8 +11,8 @@ import functools
 
 import warp as wp
 
-from .collision_kernels import VoxelField, is_solid
 from .cells import CellGrid
+from .collision_kernels import VoxelField, is_solid
 from .sph_kernels import Constants, density_pair, w_density
 from .walks import generated_kernel, points_of, stencil_walk
 

@@ -41,10 +41,12 @@ def main():
                    "scene, else <scene name>.h5 here.")
 @click.option("--end-time", type=POSITIVE_NUMBER, help="Simulated seconds (default: the scene's).")
 @device_option()
-@click.option("--neighbors", type=click.Choice(NEIGHBORS), default=NEIGHBORS[0], show_default=True,
-              help="sorted: counting sort by cell with the state reordered; linked: the paper's per-cell linked lists.")
-@click.option("--collision", type=click.Choice(COLLISIONS), default=COLLISIONS[0], show_default=True,
-              help="swept: the paper's marched collision; point: current position only (fails on thin walls); none.")
+@click.option("--neighbors", type=click.Choice(NEIGHBORS),
+              help="sorted: counting sort by cell with the state reordered; linked: the paper's per-cell linked "
+                   f"lists. Default: the scene's [numerics] neighbors, else {NEIGHBORS[0]}.")
+@click.option("--collision", type=click.Choice(COLLISIONS),
+              help="swept: the paper's marched collision; point: current position only (fails on thin walls); "
+                   f"none. Default: the scene's [numerics] collision, else {COLLISIONS[0]}.")
 @cache_dir_option("Voxel file cache [env VOXSPH_CACHE].")
 @click.option("--set", "settings", multiple=True, metavar="KEY=VALUE",
               help="Override a scene key, as a sweep does (physics.viscosity=0.002, time.output_rate=200, "

@@ -200,7 +200,9 @@ def test_one_case_in_process_as_a_job_array_task(tmp_path):
     ({"physics.viscosity": "{ start = 1e-3, stop = 1e-2, nmu = 3 }"}, 6, "unknown range key 'nmu'"),
     ({"physics.viscosity": "[1e-3, -1.0]"}, 6, "physics.viscosity = -1.0 is not a valid scene: "),
     ({"fluid.2.max": "[[0.1, 0.1, 0.1]]"}, 6, "'fluid.2.max' names [[fluid]] 2, but the scene has 1"),
-    ({"run.neighbors": '["sorted", "fast"]'}, 6, "run.neighbors: 'fast' is not one of sorted, linked"),
+    ({"numerics.neighbors": '["sorted", "fast"]'}, 6, "neighbors = 'fast' is not one of \"sorted\", \"linked\""),
+    # the name before [numerics] (issue 20) is refused with the new one, not taken silently
+    ({"run.neighbors": '["sorted", "linked"]'}, 6, "'run.neighbors' is now the scene key 'numerics.neighbors'"),
 ])
 def test_bad_sweep_files_name_the_key(tmp_path, parameters, code, message):
     sweep = write_sweep(tmp_path / "s.toml", parameters)

@@ -148,6 +148,21 @@ def test_cli_runs_a_scene_and_prints_json(tmp_path):
     assert summary["frames_written"] == 2 and summary["inside_solid"] == 0 and summary["particles"] == 8000
 
 
+@pytest.mark.parametrize("flag, expected", [((), ("linked", "point")), (("--neighbors", "sorted"), ("sorted", "point"))])
+def test_the_scenes_numerics_choose_the_neighbour_search_and_collision_unless_the_command_line_does(tmp_path, flag,
+                                                                                                   expected):
+    # issue 20: one name and one path per switch; before, only the command line chose them
+    scene = tmp_path / "s.toml"
+    scene.write_text((SCENES / "dam_break.toml").read_text().replace(
+        "[time]", '[numerics]\nneighbors = "linked"\ncollision = "point"\n\n[time]'))
+    result = cli("scene", scene, "-o", tmp_path / "r.h5", "--end-time", 1 / 30, "--device", "cpu",
+                 "--cache-dir", tmp_path / "c", *flag)
+    assert result.exit_code == 0, result.output
+    with h5py.File(tmp_path / "r.h5") as f:
+        used = (f["parameters"].attrs["neighbors"], f["parameters"].attrs["collision"])
+    assert used == expected, f"ran with {used}, expected {expected}"
+
+
 @pytest.mark.parametrize("physics, density", [
     ("", "continuity"), ('formulation = "muller"', "summation"), ('density = "summation"', "summation"),
     ('formulation = "muller"\ndensity = "summation"', "summation"), ('density = "continuity"', "continuity"),

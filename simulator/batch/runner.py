@@ -157,7 +157,7 @@ def _execute(case, folder: Path, device, cache_directory, resume: bool = False) 
         try:
             try:
                 record["summary"] = run_scene(case.scene(), output=folder / TRAJECTORY, device=device,
-                                              cache_directory=cache_directory, resume=resume, **case.run)
+                                              cache_directory=cache_directory, resume=resume)
             except OptionError as exc:
                 if not resume:
                     raise
@@ -167,7 +167,7 @@ def _execute(case, folder: Path, device, cache_directory, resume: bool = False) 
                 shutil.rmtree(folder, ignore_errors=True)
                 folder.mkdir(parents=True)
                 record["summary"] = run_scene(case.scene(), output=folder / TRAJECTORY, device=device,
-                                              cache_directory=cache_directory, **case.run)
+                                              cache_directory=cache_directory)
             record["status"] = "done"
         except VoxsphError as exc:
             record.update(status="failed", error=str(exc), error_type=type(exc).__name__, exit_code=exc.exit_code)

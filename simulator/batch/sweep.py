@@ -21,7 +21,7 @@ import numpy as np
 from foundation.errors import InputFileError, SceneError
 from foundation.tables import read_toml
 
-from ..config import Scene, load_scene, numerics, override_keys
+from ..config import Scene, load_scene, override_keys
 from ..output import statistics
 from . import summary
 
@@ -29,8 +29,8 @@ from . import summary
 #: pressure gradient, the CFL default 0.8 and the physics.density key change every result; 3: the sound speed's
 #: default 20 √(2gH) and the continuity density by default)
 HASH_VERSION = 3
-#: run options a sweep may vary beside the scene keys, with their choices (the `simulate scene` options)
-RUN_OPTIONS = {f"run.{key}": choices for key, choices in numerics.RUN_OPTIONS.items()}
+#: the run options' names before they were scene keys ([numerics], issue 20): named in the error a sweep gets
+FORMER_RUN_OPTIONS = {"run.neighbors": "numerics.neighbors", "run.collision": "numerics.collision"}
 SWEEP_KEYS = ("name", "base", "output")
 SECTIONS = ("sweep", "set", "parameters", "statistic")
 #: keys of a [[statistic]] table: the summary columns computed from each finished case's run file
@@ -51,11 +51,12 @@ class Case:
     index: position in the sweep, from 0 (`simulate batch --case`, a Slurm array's task id).
     case_id: "<scene name>-<varied key>=<value>…-<12 hex digits of the hash>", the name of the case's output
     folder (the values cut to FOLDER_VALUES_CHARACTERS; the hash alone tells cases apart). legacy_id: the name
-    voxsph gave it before the values were in it, "<scene name>-<hash>" (batch.py renames such a folder).
+    voxsph gave it before the values were in it, "<scene name>-<hash>" (runner.py renames such a folder).
     base: the base scene file (absolute path). scene_label: the base as the sweep file writes it.
     values: {parameter: value} of the varied parameters, in the sweep's order (the summary's columns).
     overrides: every scene key the case sets ([set] and [parameters]), as load_scene takes them.
-    run: {"neighbors": ..., "collision": ...}, the simulate options of the case.
+    run: {"neighbors": ..., "collision": ...}, the case's scene's [numerics] (its record, and its hash as before
+    they were scene keys).
     """
 
     index: int
@@ -98,7 +99,7 @@ class Sweep:
 
 
 def allowed_keys() -> list:
-    return override_keys() + list(RUN_OPTIONS)
+    return override_keys()
 
 
 def _known(name: str) -> bool:
@@ -159,10 +160,6 @@ def _values(name: str, spec, what: str) -> list:
                          "or a range {start, stop, num} / {start, stop, step}")
     if not spec:
         raise SweepError(f"{what}: the list of values is empty")
-    if name in RUN_OPTIONS:
-        for value in spec:
-            if value not in RUN_OPTIONS[name]:
-                raise SweepError(f"{what}: {value!r} is not one of {', '.join(RUN_OPTIONS[name])}")
     return list(spec)
 
 
@@ -196,14 +193,14 @@ def load_sweep(path) -> Sweep:
         if not isinstance(table, dict):
             raise SweepError(f"{where}: [{section}] must be a table")
         for name, value in _flatten(table):
+            if name in FORMER_RUN_OPTIONS:
+                raise SweepError(f"{where}: [{section}] '{name}' is now the scene key '{FORMER_RUN_OPTIONS[name]}' "
+                                 "(a scene's [numerics]): rename it")
             if not _known(name):
                 raise SweepError(f"{where}: [{section}] unknown key '{name}'; allowed: {', '.join(allowed_keys())}")
             if name in fixed or name in varied:
                 raise SweepError(f"{where}: '{name}' is given in both [set] and [parameters]")
             target[name] = value if section == "set" else _values(name, value, f"{where}: [parameters] {name}")
-    for name, value in fixed.items():
-        if name in RUN_OPTIONS and value not in RUN_OPTIONS[name]:
-            raise SweepError(f"{where}: [set] {name} = {value!r} is not one of {', '.join(RUN_OPTIONS[name])}")
     parameters = (("scene",) if len(bases) > 1 else ()) + tuple(varied)
     chosen = _statistics(raw.get("statistic"), where, (*summary.CASE_COLUMNS, *parameters, *summary.COLUMNS,
                                                         summary.NOTE_COLUMN))
@@ -214,13 +211,14 @@ def load_sweep(path) -> Sweep:
     for (label, base), combo in itertools.product(bases, itertools.product(*varied.values())):
         values = dict(zip(varied, combo))
         settings = {**fixed, **values}
-        overrides = {k: v for k, v in settings.items() if k not in RUN_OPTIONS}
-        run = {key.split(".")[1]: settings.get(key, choices[0]) for key, choices in RUN_OPTIONS.items()}
+        overrides = dict(settings)
         try:
             scene = load_scene(base, overrides)
         except SceneError as exc:
             shown = ", ".join(f"{k} = {json.dumps(v)}" for k, v in values.items()) or "no parameters"
             raise SweepError(f"{where}: the case {label} with {shown} is not a valid scene: {exc}") from None
+        # what the case runs with, recorded and hashed as before [numerics] held it (same ids for same runs)
+        run = {"neighbors": scene.numerics["neighbors"], "collision": scene.numerics["collision"]}
         digest = case_hash(scene, run, digests)
         if digest in seen:
             continue

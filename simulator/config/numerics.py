@@ -1,6 +1,8 @@
 """Every numerical choice the simulator offers, in the one place the scene schema, the command line, the sweep
 files and the kernels' dispatch read them; and the rules that derive one setting from another or refuse a
-contradiction (a scene's [physics] keys and the run options --neighbors / --collision).
+contradiction. The neighbour search and the collision are a scene's [numerics] (a sweep varies them as
+numerics.neighbors, numerics.collision; `simulate scene --neighbors/--collision` overrides them for one run);
+the formulation and the density models stay in [physics], with the constants they go with.
 """
 
 from __future__ import annotations
@@ -17,8 +19,6 @@ FORMULATIONS = ("consistent", "muller")
 DENSITIES = ("summation", "continuity")
 #: each seeded particle's density: from its depth (hydrostatic) or ρ0
 INITIAL_DENSITIES = ("hydrostatic", "uniform")
-#: the run options a sweep may vary ("run.<key>") and the command line offers, with their defaults first
-RUN_OPTIONS = {"neighbors": NEIGHBORS, "collision": COLLISIONS}
 
 #: δ-SPH's δ with the continuity density (Antuono et al. 2010 and DualSPHysics use 0.1): issue 15's numbers,
 #: benchmarks/README.md "Density diffusion"
@@ -51,9 +51,7 @@ def settle_physics(physics: dict, where: str) -> dict:
     return physics
 
 
-def check_run_options(neighbors: str, collision: str) -> None:
-    """A run's neighbour search and collision: ValueError naming what is allowed (the CLI and sweeps check
-    their own input first; this guards the library's callers)."""
-    for key, value in (("neighbors", neighbors), ("collision", collision)):
-        if value not in RUN_OPTIONS[key]:
-            raise ValueError(f"unknown {key} {value!r}; known: {', '.join(RUN_OPTIONS[key])}")
+def run_options(scene, neighbors: str | None, collision: str | None) -> tuple[str, str]:
+    """(neighbors, collision) of a run: the scene's [numerics] unless the caller names one (the command line's
+    --neighbors / --collision, a benchmark's variant)."""
+    return neighbors or scene.numerics["neighbors"], collision or scene.numerics["collision"]

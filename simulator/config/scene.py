@@ -23,8 +23,8 @@ from . import flows, numerics, observations
 class Scene(geometry.Scene):
     """A whole scene file, validated. Units SI: m, s, kg/m³, Pa·s.
 
-    physics, time, output: the simulator's sections as validated dicts (keys in docs/scene-format.md), the
-    derived defaults filled in (numerics.settle_physics). probes, gauges: the [[probe]] and [[gauge]] sections;
+    physics, time, output, numerics: the simulator's sections as validated dicts (keys in docs/scene-format.md),
+    the derived defaults filled in (numerics.settle_physics). probes, gauges: the [[probe]] and [[gauge]] sections;
     forces: the [forces] section as a dict, or None when the scene asks for no forces. emitters, sinks:
     flows.Emitter and flows.Sink of [[emitter]] and [[sink]].
     """
@@ -32,6 +32,7 @@ class Scene(geometry.Scene):
     physics: dict
     time: dict
     output: dict
+    numerics: dict
     probes: tuple = ()
     gauges: tuple = ()
     forces: dict | None = None
@@ -61,6 +62,9 @@ SIMULATOR_SCHEMA = {
                 "initial_density": (one_of(*numerics.INITIAL_DENSITIES), None),
                 # particle shifting's A (DualSPHysics' default 2); 0: none
                 "shifting": (NONNEG, 0.0)},
+    # the neighbour search and the collision against the voxels (numerics.py; first = the default)
+    "numerics": {"neighbors": (one_of(*numerics.NEIGHBORS), numerics.NEIGHBORS[0]),
+                 "collision": (one_of(*numerics.COLLISIONS), numerics.COLLISIONS[0])},
     "time": {"end": (POSITIVE, 1.0), "output_rate": (POSITIVE, 30.0), "dt": (POSITIVE, None), "cfl": (POSITIVE, 0.8)},
     "output": {"path": (tables.STRING, None)},
 }
@@ -90,6 +94,7 @@ def scene_from_dict(raw: dict, path, text: str | None = None) -> Scene:
         emitters=flows.emitters_from(raw, where), sinks=flows.sinks_from(raw, where), physics=physics,
         time=tables.section(raw.get("time", {}), "time", SIMULATOR_SCHEMA["time"], (), where),
         output=tables.section(raw.get("output", {}), "output", SIMULATOR_SCHEMA["output"], (), where),
+        numerics=tables.section(raw.get("numerics", {}), "numerics", SIMULATOR_SCHEMA["numerics"], (), where),
         **observations.observations_from_dict(raw, where),
     )
 

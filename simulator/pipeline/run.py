@@ -20,6 +20,7 @@ from foundation.errors import OptionError, ResourceError, SceneError, Simulation
 from voxelizer import fileformat, pipeline
 
 from ..config import Scene, load_scene
+from ..config.numerics import run_options
 from ..output.obstacles import placed_meshes
 from ..output.writer import TrajectoryWriter, check_output_path, xdmf_path
 from ..sph import observe
@@ -60,12 +61,13 @@ class Setup:
     flows: Flows | None = None  # the scene's emitters and sinks (inflow.py), None without
 
 
-def prepare(scene_path, *, device=None, neighbors="sorted", collision="swept", cache_directory=None,
+def prepare(scene_path, *, device=None, neighbors=None, collision=None, cache_directory=None,
             on_stage: Callable[[str], None] = lambda s: None, end_time: float | None = None) -> Setup:
     """Scene (a file, or a Scene already loaded: a sweep's case) → voxel file (cached) → particles → solver.
-    end_time: the run's end [s] (default the scene's), which sets what emitters let in. Raises the input errors
-    run_scene lists."""
+    end_time: the run's end [s] (default the scene's), which sets what emitters let in; neighbors, collision:
+    None for the scene's [numerics]. Raises the input errors run_scene lists."""
     scene = scene_path if isinstance(scene_path, Scene) else load_scene(scene_path)
+    neighbors, collision = run_options(scene, neighbors, collision)
     on_stage("voxel file")
     outcome = pipeline.voxelize(pipeline.request_for_scene(scene), cache_directory=cache_directory, device=device)
     grid = voxelizer.load(outcome.path)
@@ -146,7 +148,7 @@ def attach_observers(solver, plan, grid) -> None:
         solver.observers = observe.Observers(plan, solver, labels=grid.labels, grid=grid)
 
 
-def run_scene(scene_path, *, output=None, end_time=None, device=None, neighbors="sorted", collision="swept",
+def run_scene(scene_path, *, output=None, end_time=None, device=None, neighbors=None, collision=None,
               cache_directory=None, on_stage: Callable[[str], None] = lambda s: None,
               on_frame: Callable[[dict], None] = lambda d: None, overwrite: bool = True,
               resume: bool = False) -> dict:
@@ -154,11 +156,13 @@ def run_scene(scene_path, *, output=None, end_time=None, device=None, neighbors=
 
     overwrite False: an existing output file is refused (OptionError) before anything runs; the command line's
     default, so that a run is never lost to a repeated command. resume: continue the output's run from its last
-    complete frame to the end time (resume.py; nothing to do when it is there already).
+    complete frame to the end time (resume.py; nothing to do when it is there already). neighbors, collision:
+    None for the scene's [numerics].
     Raises InputFileError, SceneError, GeometryError, VoxFileError (bad input) or SimulationError (NaN/Inf state:
     every earlier frame stays in the file).
     """
     scene = scene_path if isinstance(scene_path, Scene) else load_scene(scene_path)
+    neighbors, collision = run_options(scene, neighbors, collision)
     out = Path(output) if output else default_output(scene)
     check_output_path(out)
     with output_lock(out):

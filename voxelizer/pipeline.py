@@ -125,7 +125,7 @@ def build(request: Request, device=None, on_stage: Callable[[str], None] = lambd
     on_stage("repairing and joining")
     start = time.perf_counter()
     pad = 2 * spec.voxel_size  # the solid around a tank reaches past the grid: no wall at the grid's edge
-    container = (np.asarray(spec.origin) - pad, np.asarray(spec.origin) + np.asarray(spec.shape) * spec.voxel_size + pad)
+    container = (np.asarray(spec.origin) - pad, spec.upper + pad)
     soup = geometry.build_soup(loaded, container)
     times["repair"] = time.perf_counter() - start
     on_stage(f"voxelizing {spec.shape[0]}×{spec.shape[1]}×{spec.shape[2]} ({request.method})")

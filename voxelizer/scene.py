@@ -1,9 +1,10 @@
 """A scene file's geometry: the static objects, the fluid blocks, the domain and the spacing ([scene],
 [[object]], [[fluid]]); the voxelizer needs nothing more.
 
-docs/scene-format.md lists every key. The simulator's sections ([physics], [time], [output], the emitters, sinks,
-probes and forces) and the loading of a whole scene file are simulator/config/; `voxelize scene` validates a
-file with them, so both commands judge a scene file alike.
+docs/scene-format.md lists every key. The simulator's sections ([physics], [numerics], [time], [output], the
+emitters, sinks, probes and forces) and the loading of a whole scene file are simulator/config/; `voxelize scene`
+validates a file with them, so both commands judge a scene file alike (`voxelize show --mesh` reads the geometry
+alone: it draws the objects and runs nothing).
 """
 
 from __future__ import annotations
@@ -112,6 +113,7 @@ def geometry_from_dict(raw: dict, path) -> dict:
             raise SceneError(f"{where}: object {n + 1}: mesh '{obj['mesh']}' not found (looked for {mesh})")
         matrix = transform_matrix(obj["scale"], obj["rotate_deg"], obj["translate"])
         objects.append(SceneObject(mesh, tuple(map(tuple, matrix)), obj["fluid"], obj["name"] or ""))
+    objects = _name_objects(objects, where)
     blocks = []
     for n, entry in enumerate(raw.get("fluid", [])):
         block = section(entry, "fluid", SCHEMA["fluid"], REQUIRED["fluid"], f"{where}: fluid {n + 1}")
@@ -121,7 +123,7 @@ def geometry_from_dict(raw: dict, path) -> dict:
     domain = scene["domain"]
     return {"path": path, "name": scene["name"] or path.stem, "particle_spacing": float(scene["particle_spacing"]),
             "voxel_size": scene["voxel_size"], "domain": (tuple(domain["min"]), tuple(domain["max"])) if domain else None,
-            "objects": tuple(_name_objects(objects, where)), "fluid": tuple(blocks)}
+            "objects": tuple(objects), "fluid": tuple(blocks)}
 
 
 def load_geometry(path) -> Scene:

@@ -2,7 +2,7 @@
 
 Each case runs in its own folder <output>/<case id>/ (trajectory run.h5 + run.xmf). Its case.json, written
 atomically when the case ends, done or failed, is the finished marker: a folder without one belongs to an
-interrupted case, which continues from its run's last complete frame (resume.py; bit for bit the run it would
+interrupted case, which continues from its run's last complete frame (pipeline/resume.py; bit for bit the run it would
 have been), or is emptied and run again from the start when its file cannot be continued. A lock per case (<output>/.locks/) makes two
 processes that reach the same case (a re-run while an old cluster still works on it, overlapping job-array tasks)
 run it once. Voxel files come from the shared cache, whose per-key lock voxelizes a static scene once however

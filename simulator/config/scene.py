@@ -1,5 +1,5 @@
 """A whole scene file: the voxelizer's geometry (voxelizer/scene.py) and the simulator's sections, [physics],
-[time], [output], the observations (observations.py) and the flows (flows.py), validated as one.
+[numerics], [time], [output], the observations (observations.py) and the flows (flows.py), validated as one.
 
 docs/scene-format.md lists every key. Unknown keys, wrong types and impossible values raise SceneError naming
 the key and what is allowed; settings that contradict each other are refused the same way (numerics.py).
@@ -83,10 +83,10 @@ def scene_from_dict(raw: dict, path, text: str | None = None) -> Scene:
         raise SceneError(f"{where}: unknown section '{unknown[0]}'; allowed: {', '.join(SCHEMA)}")
     if "scene" in raw and "object" not in raw and "fluid" not in raw and "emitter" not in raw:
         raise SceneError(f"{where}: needs at least one [[object]], [[fluid]] or [[emitter]]")
+    shape = geometry.geometry_from_dict(raw, path)
     for name in ("emitter", "sink"):
         if name in raw and not (isinstance(raw[name], list) and raw[name]):
             raise SceneError(f"{where}: '{name}' must be an array of tables, written [[{name}]]")
-    shape = geometry.geometry_from_dict(raw, path)
     physics = numerics.settle_physics(
         tables.section(raw.get("physics", {}), "physics", SIMULATOR_SCHEMA["physics"], (), where), where)
     return Scene(

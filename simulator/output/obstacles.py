@@ -15,15 +15,20 @@ import numpy as np
 from foundation.errors import GeometryError, InputFileError, OptionError, RunFileError, SceneError
 from foundation.files import write_atomic
 from voxelizer import geometry
+from voxelizer import scene as voxelizer_scene
 
-from ..config import Scene, scene_from_dict
 from . import meshfile
 from .runfile import Run, find_voxel_file, open_run
 
 GROUP = "obstacles"
 
 
-def placed_meshes(scene: Scene) -> dict:
+def geometry_scene(raw: dict, path) -> voxelizer_scene.Scene:
+    """The geometry of a run's stored scene (parsed TOML), its mesh paths relative to `path`."""
+    return voxelizer_scene.Scene(text="", **voxelizer_scene.geometry_from_dict(raw, path))
+
+
+def placed_meshes(scene: voxelizer_scene.Scene) -> dict:
     """{object name: (vertices (V, 3) float32 [m], triangles (T, 3) int32)} of the scene's objects, placed."""
     meshes = {}
     for obj in scene.objects:
@@ -80,7 +85,8 @@ def run_obstacles(run: Run) -> dict:
         raise RunFileError(f"{run.path}: the run stores neither its obstacles nor its scene; --voxels draws the "
                            "voxel boundary instead")
     try:
-        return placed_meshes(scene_from_dict(raw, run.attributes.get("scene_path", run.path)))
+        # the geometry alone: a stored scene the simulator's sections now refuse still has its meshes
+        return placed_meshes(geometry_scene(raw, run.attributes.get("scene_path", run.path)))
     except (SceneError, InputFileError, GeometryError) as exc:  # a mesh file moved or changed since the run
         raise RunFileError(f"{run.path}: made before runs stored their obstacles, and its scene's meshes are not "
                            f"where they were ({exc}); --voxels draws the voxel boundary instead") from None

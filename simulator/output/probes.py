@@ -2,7 +2,7 @@
 summarised, exported as CSV and plotted.
 
 A series is {"value": (S, ...), "time": (S,) [s], "step": (S,), "unit": str}, keyed by its path under
-/observables ("probes/S1/pressure", "gauges/G1/level", "forces/block/force"; writer.py, observe.py).
+/observables ("probes/S1/pressure", "gauges/G1/level", "forces/block/force"; writer.py, sph/observe.py).
 """
 
 from __future__ import annotations
@@ -21,6 +21,7 @@ from voxelizer import fileformat
 from voxelizer.scene import object_names
 
 from ..config import load_observations
+from ..config.numerics import NEIGHBORS
 from ..sph import observe
 from ..sph.params import SimParams
 from ..sph.solver import Solver
@@ -76,7 +77,7 @@ def evaluate_on_frames(path, probes_path, *, device=None, cache_directory=None) 
     upper = grid.upper
     solver = Solver(params, first["position"][live], first["velocity"][live],
                     np.frombuffer(fileformat.pack_bits(grid.solid()), np.uint8), grid.shape, grid.origin,
-                    grid.voxel_size, (np.asarray(grid.origin), upper), neighbors=run.attributes.get("neighbors", "sorted"),
+                    grid.voxel_size, (np.asarray(grid.origin), upper), neighbors=run.attributes.get("neighbors", NEIGHBORS[0]),
                     collision="none", device=device, capacity=run.particles)
     solver.observers = observe.Observers(plan, solver, labels=grid.labels, grid=grid)
     collected = {}

@@ -6,10 +6,10 @@
     /particles/fluid/pressure/{value (F, N), time, step}   p = k (ρ − ρ0), clamped at 0 [Pa] (the scheme's own)
     /particles/fluid/solver_order/{value (F, N) int32, time, step}   the particle in each of the solver's slots:
                                             with the state and /observables/gradient_scale, what a resumed run
-                                            needs to repeat the uninterrupted one (resume.py)
+                                            needs to repeat the uninterrupted one (pipeline/resume.py)
     /observables/<name>/{value (F,), time, step}   per-frame diagnostics (OBSERVABLES), the energy budget with them
     /observables/{probes,gauges,forces}/<name>/<quantity>/{value (S, ...), time (S,), step (S,)}
-                                            samples of observe.py (their own rate; attribute "unit" on value),
+                                            samples of sph/observe.py (their own rate; attribute "unit" on value),
                                             beside each section's static data (probe points, gauge ends, ...)
     /parameters                             attributes: scene text, parameters, .vox key, versions, device
     /obstacles/<object>/{vertices (V, 3), triangles (T, 3)}   the scene's meshes as placed (obstacles.py)
@@ -93,7 +93,7 @@ class TrajectoryWriter:
 
     @classmethod
     def reopen(cls, path: Path, n: int, frames: int) -> "TrajectoryWriter":
-        """A writer appending to an existing run after its first `frames` frames (resume.py cut it there)."""
+        """A writer appending to an existing run after its first `frames` frames (pipeline/resume.py cut it there)."""
         writer = cls.__new__(cls)
         writer.path, writer.n, writer.frames = Path(path), n, frames
         return writer

@@ -63,7 +63,7 @@ class Flows:
                                   np.linalg.norm(self.gravity) * np.sum(height)))
 
     def elastic(self, rho: np.ndarray, scale: float) -> float:
-        """Elastic energy [J] of particles at densities rho, as the budget counts it (energy_kernels.py:
+        """Elastic energy [J] of particles at densities rho, as the budget counts it (sph/energy_kernels.py:
         s m k (ln(rho/rho0) + rho0/rho - 1) above rho0, 0 below)."""
         ratio = np.maximum(rho.astype(np.float64) / self.rest_density, 1.0)
         return float(scale * self.mass * self.stiffness * np.sum(np.log(ratio) + 1.0 / ratio - 1.0))

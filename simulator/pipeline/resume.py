@@ -2,7 +2,7 @@
 torn frame off, and the summary's running totals rebuilt from the observables.
 
 Each frame stores the state in the original particle order (positions, velocities, densities), the solver's slot
-order and the gradient correction its next step uses (writer.py). Loaded back into the solver's slots, the next
+order and the gradient correction its next step uses (output/writer.py). Loaded back into the solver's slots, the next
 steps repeat the uninterrupted run's, bit for bit on the CPU: the counting sort keeps the slot order within a
 cell, and that order sets the order of every sum. On CUDA the sort's atomics order each cell anew in every run,
 so a resumed run differs from an uninterrupted one as two uninterrupted runs differ from each other.
@@ -25,7 +25,7 @@ from ..output.runfile import live_rows, open_run, whole_frames
 from ..output.writer import FLOW_OBSERVABLES, OBSERVABLES
 
 FLUID = "particles/fluid"
-#: the groups holding one row per frame; every other group with a step dataset holds samples (observe.py)
+#: the groups holding one row per frame; every other group with a step dataset holds samples (sph/observe.py)
 FRAME_GROUPS = tuple(f"{FLUID}/{name}" for name in ("position", "velocity", "density", "pressure", "solver_order")) \
     + tuple(f"observables/{name}" for name in OBSERVABLES)
 #: those of a run with emitters or sinks (writer.FLOW_OBSERVABLES), per frame as well

@@ -1,5 +1,5 @@
-"""The energy budget in Warp kernels (orchestration: energy.py): kinetic, potential and the equation of state's
-elastic energy, summed once a frame.
+"""The energy budget in Warp kernels: kinetic, potential and the equation of state's elastic energy, summed once
+a frame (solver.diagnostics reads them; pipeline/health.py weighs them against the start).
 
 The elastic energy of p = k (ρ − ρ0), clamped at 0, per unit mass: e(ρ) = ∫ p / ρ² dρ from ρ0, that is
 k (ln(ρ/ρ0) + ρ0/ρ − 1) above ρ0 and 0 below. The pressure forces (sph_kernels.py) are −∂/∂x of Σ m e(ρ) over

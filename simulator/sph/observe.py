@@ -8,7 +8,7 @@ step loop (observe_kernels.py), read back once a frame.
   and `tick` at its end; `collect` reads a frame's samples back.
 
 A section sampled every `every` steps holds the states s = 0, every, 2·every, ...: the sample at step s is the
-state at time s · dt. Series are named by their path under /observables (writer.py), e.g. "probes/S1/pressure".
+state at time s · dt. Series are named by their path under /observables (output/writer.py), e.g. "probes/S1/pressure".
 """
 
 from __future__ import annotations
@@ -82,7 +82,7 @@ def plan_for_scene(scene, grid, dt: float, substeps: int) -> Plan:
 
 def plan(probes, gauges, forces, object_names, spacing: float, grid, dt: float, substeps: int, where: str,
          every=None) -> Plan:
-    """Probes, gauges (voxelizer.scene.Probe, Gauge) and the [forces] dict (or None) checked against `grid`;
+    """Probes, gauges (simulator.config.observations.Probe, Gauge) and the [forces] dict (or None) checked against `grid`;
     every: steps between samples for all of them (None: from each section's rate and dt). Raises SceneError for
     a probe point or a gauge's start outside the domain or in a solid voxel."""
     solid = grid.solid() if probes or gauges else None

@@ -72,8 +72,6 @@ class SimParams:
         return dataclasses.asdict(self)
 
 
-
-
 # the kernels' normalisations (Müller et al. 2003), written once: the device's constants (model.make_constants)
 # and the host's calibrations below read them
 def poly6_norm(h: float) -> float:

@@ -8,7 +8,7 @@ from __future__ import annotations
 import numpy as np
 import warp as wp
 
-from ..config.numerics import COLLISIONS
+from ..config.numerics import COLLISIONS, NEIGHBORS
 from . import collision_kernels as ck
 from . import continuity_kernels as dk
 from . import energy_kernels as ek
@@ -79,7 +79,7 @@ class Solver:
     """
 
     def __init__(self, params: SimParams, positions, velocities, solid_packed, grid_shape, grid_origin, voxel_size,
-                 domain, neighbors="sorted", collision="swept", device=None, densities=None, capacity=None):
+                 domain, neighbors=NEIGHBORS[0], collision=COLLISIONS[0], device=None, densities=None, capacity=None):
         if collision not in COLLISIONS:
             raise ValueError(f"unknown collision {collision!r}; known: {', '.join(COLLISIONS)}")
         self.model = Model.build(params, solid_packed, grid_shape, grid_origin, voxel_size, domain, device)
@@ -188,7 +188,7 @@ class Solver:
         between layers), for the next call: so a stored frame holds the correction its next step uses
         (`gradient_scale`, what a resumed run restores).
         frame_start: the step the observers' frame began at, when a frame's steps come in several calls
-        (emitters, inflow.py): only the call that starts the frame begins the observers' frame (a later call
+        (emitters, pipeline/inflow.py): only the call that starts the frame begins the observers' frame (a later call
         would rewind their clock onto the samples already taken); default this call's first."""
         if self.observers is not None and (frame_start is None or frame_start == self.steps_done):
             self.observers.begin(self.steps_done)

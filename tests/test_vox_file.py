@@ -256,3 +256,15 @@ def test_the_header_rewriter_changes_nothing_it_is_not_asked_to():
     grid = random_grid()
     again = fileformat.decode(with_header(fileformat.encode(grid), lambda h: None))
     assert np.array_equal(again.boundary, grid.boundary) and np.array_equal(again.interior, grid.interior)
+
+
+def test_the_solid_plane_packed_for_the_device_is_the_files_planes_or_ed(tmp_path):
+    # issue 20: the simulator takes the solid plane packed, straight from the file's two packed planes (no unpack
+    # and repack); nz = 11 pads each column's last byte, which must stay zero in both
+    grid = random_grid((5, 7, 11))
+    voxelizer.save(grid, tmp_path / "g.vox")
+    read = voxelizer.load(tmp_path / "g.vox")
+    expected = np.frombuffer(fileformat.pack_bits(grid.solid()), np.uint8)
+    assert read.packed is not None, "a grid read from a file keeps its packed planes"
+    assert np.array_equal(read.solid_packed(), expected)
+    assert np.array_equal(grid.solid_packed(), expected), "a grid made in memory packs its solid() the same way"

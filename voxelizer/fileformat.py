@@ -22,7 +22,7 @@ import zstandard
 from foundation.errors import InputFileError, VoxFileError
 from foundation.files import write_atomic
 
-from .grid import FLOAT32_STEPS, GridSpec, VoxelGrid, grid_reach
+from .grid import FLOAT32_STEPS, GridSpec, VoxelGrid, grid_reach, pack_along_z
 
 MAGIC = b"VOXSPH\x1a\n"
 FORMAT_VERSION = 2
@@ -40,7 +40,7 @@ _DIGEST_BYTES = 32
 
 def pack_bits(plane: np.ndarray) -> bytes:
     """bool (nx, ny, nz) -> nx·ny·ceil(nz/8) bytes, bits along z, LSB first."""
-    return np.packbits(plane.astype(bool, copy=False), axis=2, bitorder="little").tobytes()
+    return pack_along_z(plane).tobytes()
 
 
 def unpack_bits(raw: bytes, shape: tuple[int, int, int]) -> np.ndarray:
@@ -131,12 +131,14 @@ def decode(data: bytes, source: str = "<bytes>") -> VoxelGrid:
         shape = tuple(int(n) for n in header["shape"])
         offset = start + header_len
         decompressor = zstandard.ZstdDecompressor()
-        planes = {}
+        planes, packed = {}, {}
         for entry in header["planes"]:
             blob = body[offset:offset + entry["stored_bytes"]]
             offset += entry["stored_bytes"]
             raw = decompressor.decompress(blob, max_output_size=entry["raw_bytes"])
             planes[entry["name"]] = unpack_plane(raw, shape, entry.get("encoding", "bits"))
+            if entry.get("encoding", "bits") == "bits":
+                packed[entry["name"]] = raw
         labels, problem = None, None
         if version >= 2:  # version 1 has no labels plane
             labels = planes["labels"]
@@ -147,7 +149,8 @@ def decode(data: bytes, source: str = "<bytes>") -> VoxelGrid:
         raise VoxFileError(f"{source}: inconsistent labels plane: {problem}")
     meta = {k: v for k, v in header.items() if k not in ("shape", "origin", "voxel_size", "planes")}
     spec = GridSpec(shape, tuple(float(o) for o in header["origin"]), float(header["voxel_size"]))
-    return VoxelGrid(spec, planes["boundary"], planes["interior"], meta, labels)
+    return VoxelGrid(spec, planes["boundary"], planes["interior"], meta, labels,
+                     packed if {"boundary", "interior"} <= set(packed) else None)
 
 
 def _is_int(v) -> bool:

@@ -104,6 +104,12 @@ def check_resolvable(reach: float, voxel_size: float) -> None:
                             f"near the origin or use a voxel size of at least {reach / FLOAT32_STEPS:.3g}")
 
 
+def pack_along_z(plane: np.ndarray) -> np.ndarray:
+    """bool (nx, ny, nz) -> uint8 (nx, ny, ceil(nz/8)): bits along z, LSB first, the last byte padded with zeros
+    (the .vox file's bitplanes and the simulator's voxel field)."""
+    return np.packbits(plane.astype(bool, copy=False), axis=2, bitorder="little")
+
+
 @dataclasses.dataclass(frozen=True)
 class VoxelGrid:
     """A voxelized scene: two bitplanes on one grid, which object each solid voxel belongs to, and what made it.
@@ -122,6 +128,8 @@ class VoxelGrid:
     interior: np.ndarray
     meta: dict = dataclasses.field(default_factory=dict)
     labels: np.ndarray | None = None
+    #: the bitplanes as a file stores them ({"boundary", "interior"}: bytes packed along z), when read from one
+    packed: dict | None = dataclasses.field(default=None, repr=False, compare=False)
 
     def __post_init__(self):
         # The label plane is stored byte for byte: a wrong dtype would silently wrap or mis-size the file.
@@ -151,6 +159,15 @@ class VoxelGrid:
     def solid(self) -> np.ndarray:
         """Voxels no fluid may enter: interior ∪ boundary, bool (nx, ny, nz)."""
         return self.boundary | self.interior
+
+    def solid_packed(self) -> np.ndarray:
+        """The solid plane packed along z, LSB first (uint8, nx·ny·ceil(nz/8): what the simulator's kernels read):
+        the file's two packed planes OR-ed, without unpacking them; packed from `solid()` for a grid not read from
+        a file. (Both planes pad their last byte with zeros, so the two agree bit for bit.)"""
+        if self.packed is not None:
+            return np.bitwise_or(np.frombuffer(self.packed["boundary"], np.uint8),
+                                 np.frombuffer(self.packed["interior"], np.uint8))
+        return pack_along_z(self.solid()).reshape(-1)
 
     def summary(self) -> dict:
         return {

@@ -17,7 +17,6 @@ import numpy as np
 
 from foundation import picture
 from foundation.errors import InputFileError
-from voxelizer import fileformat
 from voxelizer.scene import object_names
 
 from ..config import load_observations
@@ -76,7 +75,7 @@ def evaluate_on_frames(path, probes_path, *, device=None, cache_directory=None) 
     live = runfile.live_rows(first["position"])
     upper = grid.upper
     solver = Solver(params, first["position"][live], first["velocity"][live],
-                    np.frombuffer(fileformat.pack_bits(grid.solid()), np.uint8), grid.shape, grid.origin,
+                    grid.solid_packed(), grid.shape, grid.origin,
                     grid.voxel_size, (np.asarray(grid.origin), upper), neighbors=run.attributes.get("neighbors", NEIGHBORS[0]),
                     collision="none", device=device, capacity=run.particles)
     solver.observers = observe.Observers(plan, solver, labels=grid.labels, grid=grid)

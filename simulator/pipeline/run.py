@@ -17,7 +17,7 @@ import warp as wp
 import foundation
 import voxelizer
 from foundation.errors import OptionError, ResourceError, SceneError, SimulationError
-from voxelizer import fileformat, pipeline
+from voxelizer import pipeline
 
 from ..config import Scene, load_scene
 from ..config.numerics import run_options
@@ -86,7 +86,7 @@ def prepare(scene_path, *, device=None, neighbors=None, collision=None, cache_di
                          "sound_speed and [time] dt, or raise [time] output_rate")
     substeps = max(int(math.ceil(per_frame - 1e-9)), 1)
     upper = grid.upper
-    solid_packed = np.frombuffer(fileformat.pack_bits(grid.solid()), np.uint8)
+    solid_packed = grid.solid_packed()
     densities = None
     if params.initial_density == "hydrostatic":
         densities = hydrostatic_densities(positions, velocities, block_of, scene.particle_spacing, grid,

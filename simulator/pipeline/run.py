@@ -246,6 +246,7 @@ def _run_scene(scene, out: Path, end_time, device, neighbors, collision, cache_d
         worst = {"max_density_error": 0.0, "max_compression": 0.0, "max_expansion": 0.0, "inside_solid": 0,
                  "wall_contacts": 0, "rescued": 0, "energy_gain": 0.0, "energy_change": 0.0}
     steps_before = solver.steps_done
+    particle_steps = 0  # Σ steps × live particles: with emitters and sinks the count changes frame by frame
     started = time.perf_counter()
     try:
         def diagnostics():
@@ -258,11 +259,12 @@ def _run_scene(scene, out: Path, end_time, device, neighbors, collision, cache_d
                 warnings.warn(compressed_start(diag), stacklevel=2)
             writer.append(0.0, 0, *with_pressure(solver.state(), params), diag, solver_order=solver.solver_order())
         for frame in range(first_frame, frames + 1):
-            first_step = solver.steps_done
+            first_step, live_before = solver.steps_done, solver.n
             if flows:
                 flows.advance(solver, substeps, dt)
             else:
                 solver.advance(substeps, dt)
+            particle_steps += (solver.steps_done - first_step) * 0.5 * (live_before + solver.n)
             diag = budget(diagnostics(), start_energy)
             symptom = divergence(diag, params)
             if symptom:
@@ -306,7 +308,7 @@ def _run_scene(scene, out: Path, end_time, device, neighbors, collision, cache_d
         if flows:
             summary.update(particles=solver.n, emitted=flows.emitted, removed=flows.removed, blocked=flows.blocked)
         summary.update(steps=solver.steps_done, wall_s=elapsed, steps_per_s=taken / max(elapsed, 1e-9),
-                       particle_steps_per_s=taken * solver.n / max(elapsed, 1e-9),
+                       particle_steps_per_s=particle_steps / max(elapsed, 1e-9),
                        frames_written=writer.frames, **worst)
     return summary
 

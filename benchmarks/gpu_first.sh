@@ -15,6 +15,7 @@ pack
 # issue 20: the layout before it, the same benchmark, same card (its speed must not move)
 (cd "$PRE" && timeout 80 python benchmarks/simulate_bench.py --device cuda --out "$R/simulate-bench-pre20.json" 2>&1 | quiet | tail -6)
 pack
+[ "${1:-}" = quick ] && { ls "$R"; exit 0; }   # `bash benchmarks/gpu_first.sh quick`: the three above only (~5.5 min)
 timeout 110 python benchmarks/emitter_cost.py --device cuda --out "$R/emitter-cost-cuda.json" 2>&1 | quiet | tail -6
 pack
 (cd "$OLD" && timeout 140 python benchmarks/step_breakdown.py --device cuda --out "$R/step-breakdown-old.json" 2>&1 | quiet | tee "$R/step-breakdown-old.txt" | tail -12)

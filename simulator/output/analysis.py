@@ -97,13 +97,12 @@ def emitted_starts(scene_text: str, spacing: float, up: int = 1) -> tuple:
     import tomllib
 
     from ..config import emitters_from
-    from ..sph.emitters import nozzle_points
+    from ..sph.emitters import resolve
 
-    emitters = emitters_from(tomllib.loads(scene_text), "the run's scene")
-    tops = [float(nozzle_points(e, spacing)[:, up].max()) for e in emitters]
-    speeds = [e.speed if e.speed is not None else e.rate / (len(nozzle_points(e, spacing)) * spacing**2)
-              for e in emitters]
-    return max(tops, default=-np.inf), max(speeds, default=0.0)
+    # as the run resolved them (a rate becomes a speed over the nozzle's lattice); the end only clips stop times
+    nozzles = [resolve(e, spacing, float("inf")) for e in emitters_from(tomllib.loads(scene_text), "the run's scene")]
+    return (max((float(n.points[:, up].max()) for n in nozzles), default=-np.inf),
+            max((float(np.linalg.norm(n.velocity)) for n in nozzles), default=0.0))
 
 
 def spray_scores(path, up: int = 1) -> dict:
@@ -124,7 +123,7 @@ def spray_scores(path, up: int = 1) -> dict:
         top, low = max(first_top, nozzle_top), float(np.nanmin(x[:, :, up]))
         start_speed = max(float(np.linalg.norm(v[0][seeded], axis=1).max(initial=0.0)), nozzle_speed)
         speed = np.nan_to_num(np.linalg.norm(v, axis=2), nan=0.0).max(axis=1)  # an empty frame's is 0
-    free_fall = float(np.sqrt(2 * 9.81 * (top - low) + start_speed**2))
+    free_fall = float(np.sqrt(2 * GRAVITY * (top - low) + start_speed**2))
     # the highest a particle could rise on its own start's energy: its height plus v² / 2g (a jet's splash may climb
     # above its nozzle; a block dropped from rest has head = top)
     head = max(float((x[0][seeded, up] + np.sum(v[0][seeded] ** 2, axis=1) / (2 * GRAVITY)).max(initial=-np.inf)),

@@ -116,13 +116,16 @@ def test_a_nozzle_wholly_in_a_solid_is_refused_clearly(tmp_path):
     assert "Traceback" not in result.output
 
 
-@pytest.mark.parametrize("scene", ["tap", "pool"])
+@pytest.mark.parametrize("scene", ["tap", "pool", "inlet"])
 def test_a_resumed_run_with_emitters_and_sinks_is_the_uninterrupted_one(tmp_path, scene):
     """Run to 0.25 s, resume to 0.45 s: every stored frame and every observable equal the run made in one go, bit
     for bit on the CPU. The tap has a layer in flight across the cut and particles drained before it; the pool's
-    nozzle is under water, so the layers after the cut are blocked by the lists the resumed run rebuilds."""
-    text = TAP.replace("{flow}", "speed = 1.3") if scene == "tap" else \
-        POOL.replace("output_rate = 20.0", "output_rate = 100.0") + '[[sink]]\nmin = [0.18, 0.0, 0.0]\nmax = [0.2, 0.2, 0.2]\n'
+    nozzle is under water, so the layers after the cut are blocked by the lists the resumed run rebuilds; the
+    inlet's buffer holds its own particles across the cut (the resumed run finds them in its open zone)."""
+    pool = POOL.replace("output_rate = 20.0", "output_rate = 100.0") + \
+        '[[sink]]\nmin = [0.18, 0.0, 0.0]\nmax = [0.2, 0.2, 0.2]\n'
+    text = {"tap": TAP.replace("{flow}", "speed = 1.3"), "pool": pool,
+            "inlet": pool.replace("centre = [0.1,", "centre = [0.025,").replace("speed = 0.5", 'speed = 0.5\nkind = "inlet"')}[scene]
     (tmp_path / "tap.toml").write_text(text.replace("end = 0.4\n", "end = 0.45\n").replace("end = 0.1\n", "end = 0.45\n"))
     common = ["--device", "cpu", "--cache-dir", str(tmp_path / "cache"), "--quiet"]
     whole = ["scene", str(tmp_path / "tap.toml"), "-o", str(tmp_path / "whole.h5"), *common]
@@ -132,7 +135,7 @@ def test_a_resumed_run_with_emitters_and_sinks_is_the_uninterrupted_one(tmp_path
     result = CliRunner().invoke(main, cut + ["--resume"])
     assert result.exit_code == 0, result.output
     with h5py.File(tmp_path / "whole.h5", "r") as a, h5py.File(tmp_path / "cut.h5", "r") as b:
-        what = "removed" if scene == "tap" else "blocked"
+        what = "blocked" if scene == "pool" else "removed"
         assert b[f"observables/{what}/value"][25] > 0, f"nothing {what} before the cut: the test tests less"
         for name in ("particles/fluid/position", "particles/fluid/velocity", "particles/fluid/density",
                      "observables/particles", "observables/emitted", "observables/removed", "observables/blocked",
@@ -198,11 +201,11 @@ def test_a_nozzle_under_water_emits_into_no_particle(tmp_path, monkeypatch, gap)
     nearest = []
     emit = solver.emit
 
-    def recording_emit(x, v):
+    def recording_emit(x, v, inlet=-1):
         live = solver.fluid.x.numpy()[:solver.n]
         if len(x):
             nearest.append(np.linalg.norm(x[:, None] - live[None], axis=-1).min())
-        return emit(x, v)
+        return emit(x, v, inlet)
 
     monkeypatch.setattr(solver, "emit", recording_emit)
     with warnings.catch_warnings():

@@ -2,7 +2,10 @@
 
 An emitter is a nozzle, a disc (radius) or a rectangle (size = [a, b]), at `centre`, facing along `normal` (the
 inflow's direction), that lets water in at `speed` [m/s] or at a volume `rate` [m³/s] from `start` to `stop`
-[s]. A rectangle's side a lies along the scene axis nearest the nozzle's plane among x, then z (for a normal
+[s]. kind = "nozzle" (the default) lets the layers appear on the nozzle's plane, skipping points where water
+already is; kind = "inlet" keeps a buffer zone one support radius deep behind the plane, where every particle
+moves at the inflow velocity, so the inflow pushes the water ahead of it (a nozzle under water, a channel's
+inflow: DualSPHysics' buffer zones). A rectangle's side a lies along the scene axis nearest the nozzle's plane among x, then z (for a normal
 along x: z), projected into the plane; b along normal × a. A sink is a box (min, max) or a face of the
 domain (`face` = "x-", ..., "z+": the slab one support radius deep inside that wall) where particles leave.
 What the simulator makes of them (the nozzle's lattice, the layers' times, the capacity) is simulator/sph/emitters.py.
@@ -18,13 +21,14 @@ from foundation.errors import SceneError
 from foundation.tables import NAME, NONNEG, POSITIVE, VEC3, one_of, section
 
 FACES = ("x-", "x+", "y-", "y+", "z-", "z+")
+KINDS = ("nozzle", "inlet")
 _PAIR = (lambda v: isinstance(v, list) and len(v) == 2 and all(POSITIVE[0](x) for x in v),
          "a list of 2 positive numbers [a, b]")
 SCHEMA = {
     # a nozzle, a box or a domain face
     "emitter": {"name": (NAME, None), "centre": (VEC3, None), "normal": (VEC3, None), "radius": (POSITIVE, None),
                 "size": (_PAIR, None), "speed": (POSITIVE, None), "rate": (POSITIVE, None),
-                "start": (NONNEG, 0.0), "stop": (POSITIVE, None)},
+                "start": (NONNEG, 0.0), "stop": (POSITIVE, None), "kind": (one_of(*KINDS), "nozzle")},
     "sink": {"name": (NAME, None), "min": (VEC3, None), "max": (VEC3, None), "face": (one_of(*FACES), None)},
 }
 REQUIRED = {"emitter": ("centre", "normal")}
@@ -33,7 +37,8 @@ REQUIRED = {"emitter": ("centre", "normal")}
 @dataclasses.dataclass(frozen=True)
 class Emitter:
     """A nozzle. centre [m]; normal: unit inflow direction; radius [m] (a disc) or size (a, b) [m] (a rectangle),
-    the other None; speed [m/s] or rate [m³/s], the other None; start, stop [s] (stop None: the run's end)."""
+    the other None; speed [m/s] or rate [m³/s], the other None; start, stop [s] (stop None: the run's end);
+    kind: "nozzle" or "inlet" (a buffer zone behind the plane pushes the water ahead)."""
 
     name: str
     centre: tuple
@@ -44,6 +49,7 @@ class Emitter:
     rate: float | None
     start: float
     stop: float | None
+    kind: str = "nozzle"
 
     def bounds(self) -> tuple[tuple, tuple]:
         """(lower, upper) [m] of a box holding the nozzle (a grid fitted to the scene must include it)."""
@@ -115,7 +121,7 @@ def emitter_from(raw_entry, n: int, where: str) -> Emitter:
     return Emitter(entry["name"] or f"emitter{n + 1}", tuple(map(float, entry["centre"])),
                    tuple((normal / np.linalg.norm(normal)).tolist()), entry["radius"],
                    tuple(map(float, entry["size"])) if entry["size"] is not None else None,
-                   entry["speed"], entry["rate"], float(entry["start"]), entry["stop"])
+                   entry["speed"], entry["rate"], float(entry["start"]), entry["stop"], entry["kind"])
 
 
 def sink_from(raw_entry, n: int, where: str) -> Sink:

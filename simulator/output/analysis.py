@@ -91,16 +91,18 @@ def risen(positions: np.ndarray, spacing: float, up: int = 1, top: float | None 
         return int((positions[:, :, up] > top + spacing).any(axis=0).sum())
 
 
-def emitted_starts(scene_text: str, spacing: float, up: int = 1) -> tuple:
+def emitted_starts(scene_text: str, spacing: float, support: float, up: int = 1) -> tuple:
     """(highest point, fastest speed) of the nozzles a run's scene declares, (-inf, 0) without emitters: an emitted
-    particle starts on its nozzle's lattice with its speed, so both count as a start (spray_scores)."""
+    particle starts on its nozzle's lattice (an inlet's: its buffer's back) with its speed, so both count as a start
+    (spray_scores). support: the run's h [m], an inlet's buffer depth."""
     import tomllib
 
     from ..config import emitters_from
     from ..sph.emitters import resolve
 
     # as the run resolved them (a rate becomes a speed over the nozzle's lattice); the end only clips stop times
-    nozzles = [resolve(e, spacing, float("inf")) for e in emitters_from(tomllib.loads(scene_text), "the run's scene")]
+    nozzles = [resolve(e, spacing, float("inf"), support=support)
+               for e in emitters_from(tomllib.loads(scene_text), "the run's scene")]
     return (max((float(n.points[:, up].max()) for n in nozzles), default=-np.inf),
             max((float(np.linalg.norm(n.velocity)) for n in nozzles), default=0.0))
 
@@ -114,9 +116,11 @@ def spray_scores(path, up: int = 1) -> dict:
         x = f["particles/fluid/position/value"][:]
         v = f["particles/fluid/velocity/value"][:]
         t = f["particles/fluid/position/time"][:]
-        spacing = json.loads(f["parameters"].attrs["parameters"])["spacing"]
+        parameters = json.loads(f["parameters"].attrs["parameters"])
+        spacing = parameters["spacing"]
         energy = {k: f[f"observables/energy_{k}/value"][:] for k in ("potential", "elastic", "change")}
-        nozzle_top, nozzle_speed = emitted_starts(f["parameters"].attrs.get("scene_text", ""), spacing, up)
+        nozzle_top, nozzle_speed = emitted_starts(f["parameters"].attrs.get("scene_text", ""), spacing,
+                                                  parameters["h"], up)
     with np.errstate(invalid="ignore"):  # absent particles' NaN rows (writer.py) are left out by the nan-reductions
         seeded = np.isfinite(x[0]).all(axis=1)
         first_top = float(x[0][seeded, up].max()) if seeded.any() else -np.inf

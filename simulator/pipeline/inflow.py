@@ -7,10 +7,13 @@ layer every nozzle lets in by the end, emitters.capacity). A layer is written in
 ones between steps (host to device, a few hundred particles); a frame's steps run in chunks between layers,
 so CUDA graphs are not replayed while a nozzle is open (the graph holds the launches' particle count). Sinks
 compact the live slots once a frame, after its steps: a particle that enters a sink stays for at most a frame.
+An inlet's buffer zone (emitters.BufferZone) is handed to the solver while it is open: its steps then set the
+velocity of every particle in it (the chunks also break where a zone closes).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -32,8 +35,10 @@ class Flows:
     MIN_GAP = 0.75
 
     def __init__(self, scene, grid, params, end: float, floor: float = 0.0):
-        self.nozzles = [self._inside(resolve(e, scene.particle_spacing, end, f"{scene.path}: "), grid, scene.path)
-                        for e in scene.emitters]
+        self.nozzles = [self._inside(resolve(e, scene.particle_spacing, end, f"{scene.path}: ", params.h), grid,
+                                     scene.path) for e in scene.emitters]
+        self.zones = [n.buffer for n in self.nozzles if n.buffer is not None]  # the inlets', numbered so
+        self.opened = None  # which zones the solver was last told are open
         lower = np.asarray(grid.origin, float)
         upper = grid.upper
         self.sinks = [sink.box_in(lower, upper, params.h) for sink in scene.sinks]
@@ -45,13 +50,20 @@ class Flows:
 
     @staticmethod
     def _inside(nozzle: Nozzle, grid, where) -> Nozzle:
-        """The nozzle without the points that lie outside the domain or in a solid voxel (never emitted)."""
+        """The nozzle without the points that lie outside the domain or in a solid voxel (never emitted); an
+        inlet's points must be free both where they enter (its buffer's back) and on its plane."""
         _, free = where_free(nozzle.points, grid)
+        if nozzle.buffer is not None:
+            _, on_plane = where_free(nozzle.points + nozzle.buffer.depth * nozzle.buffer.normal, grid)
+            if not (free & on_plane).any() and on_plane.any():
+                raise SceneError(f"{where}: emitter '{nozzle.name}' (kind = \"inlet\"): its buffer zone reaches "
+                                 f"{nozzle.buffer.depth:g} m (the kernel's support) behind its plane, and every point "
+                                 "there lies outside the domain or in a solid; move the inlet that far into free space")
+            free &= on_plane
         if not free.any():
             raise SceneError(f"{where}: emitter '{nozzle.name}': every point of its nozzle lies outside the domain or "
                              "in a solid; move its centre into free space")
-        return Nozzle(nozzle.name, nozzle.points[free], nozzle.velocity, nozzle.interval, nozzle.start, nozzle.stop,
-                      nozzle.spacing)
+        return dataclasses.replace(nozzle, points=nozzle.points[free])
 
     def capacity(self, seeded: int, end: float) -> int:
         return capacity(self.nozzles, seeded, end)
@@ -69,31 +81,63 @@ class Flows:
         return float(scale * self.mass * self.stiffness * np.sum(np.log(ratio) + 1.0 / ratio - 1.0))
 
     def emit_due(self, solver, t: float) -> None:
-        """Every layer due by time t enters (placed where it would be had it entered on time), but for its points
-        with a particle nearer than MIN_GAP spacings: those are blocked this time (counted)."""
+        """Every layer due by time t enters (placed where it would be had it entered on time), but for a nozzle's
+        points with a particle nearer than MIN_GAP spacings: those are blocked this time (counted). An inlet's
+        are never blocked: its open zone holds its own layers only (open_inlets, inflow_kernels.impose_inflow)."""
         for k, nozzle in enumerate(self.nozzles):
             while self.layers[k] < nozzle.layers_due(t):
                 x = nozzle.layer(self.layers[k], t)
-                clear = solver.nearest_fluid(x) >= self.MIN_GAP * nozzle.spacing
-                self.blocked += int(np.count_nonzero(~clear))
-                x = x[clear]
+                if nozzle.buffer is None:
+                    clear = solver.nearest_fluid(x) >= self.MIN_GAP * nozzle.spacing
+                    self.blocked += int(np.count_nonzero(~clear))
+                    x = x[clear]
                 v = np.broadcast_to(nozzle.velocity, x.shape)
-                added = solver.emit(x, v)
+                added = solver.emit(x, v, self._inlet_number(nozzle))
                 self.emitted += added
                 self.energy_in += self.energy(x[:added], v[:added])
                 self.layers[k] += 1
 
+    def _inlet_number(self, nozzle) -> int:
+        return next((k for k, z in enumerate(self.zones) if z is nozzle.buffer), -1)
+
     def next_due(self, t: float) -> float:
-        """The time the next layer of any nozzle is due after t (inf when none is)."""
+        """The time the next layer of any nozzle is due after t, or an inlet's zone closes (inf when neither)."""
         due = [n.start + self.layers[k] * n.interval for k, n in enumerate(self.nozzles)
                if self.layers[k] < n.layers_due(math.inf)]
+        due += [n.buffer.stop for n in self.nozzles if n.buffer is not None and n.buffer.stop > t]
         return min(due, default=math.inf)
+
+    def open_inlets(self, solver, t: float, resumed: bool = False) -> None:
+        """Tell the solver which inlets' buffer zones are open at time t (when that changed). A zone that opens
+        takes the place of the water in it (a nozzle under water): those particles are removed and counted, and
+        its own layers refill that volume; so the plane passes exactly the inlet's rate from its start on. Water
+        within half a spacing past the plane goes too: the zone's front layer enters on the plane itself.
+        resumed: the zones were open already (a resumed run), the particles in them are the inlets'."""
+        opened = [z.open_at(t) for z in self.zones]
+        if not self.zones or opened == self.opened:
+            return
+        before = self.opened or [False] * len(self.zones)
+        opening = [z for z, now, was in zip(self.zones, opened, before) if now and not was]
+        if opening and not resumed and solver.n:
+            margin = 0.5 * solver.model.params.spacing
+            x, v, rho = solver.remove(lambda x, v: np.any([z.contains(x, margin, beyond=margin) for z in opening],
+                                                          axis=0))
+            self.removed += len(x)
+            self.energy_out += self.energy(x, v) + self.elastic(rho, solver.gradient.value())
+        solver.set_inlets(self.zones, opened, adopt=resumed)
+        self.opened = opened
 
     def advance(self, solver, steps: int, dt: float) -> None:
         """A frame's `steps` steps of dt, in chunks between the layers due in it; then the sinks drain."""
         frame_start = solver.steps_done
-        for t, chunk in self._chunks(frame_start, steps, dt, lambda t: self.emit_due(solver, t)):
+
+        def at_start(t):  # a zone opens (taking the water in it) before its first layers enter
+            self.open_inlets(solver, t)
+            self.emit_due(solver, t)
+
+        for t, chunk in self._chunks(frame_start, steps, dt, at_start):
             solver.advance(chunk, dt, use_graph=math.isinf(self.next_due(t)), frame_start=frame_start)
+        self.energy_in += solver.take_inlet_work()
         if self.sinks:
             x, v, rho = solver.remove(self.in_a_sink)
             self.removed += len(x)
@@ -125,6 +169,7 @@ class Flows:
         self.emitted, self.removed, self.blocked = int(last["emitted"]), int(last["removed"]), int(last["blocked"])
         self.energy_in, self.energy_out = float(last["energy_in"]), float(last["energy_out"])
         solver.next_id = seeded + self.emitted
+        self.open_inlets(solver, frames * substeps * dt, resumed=True)
         # the lists of the loaded state, as the uninterrupted run had them after its frame's last step (and its
         # sinks' compaction): the next layer's crowding check walks them (the sort is stable: the next step's
         # build orders the slots as before)

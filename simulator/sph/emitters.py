@@ -6,6 +6,11 @@ t_k = start + k s / speed, and when it enters at the first step at or after t_k 
 had it entered exactly then (advanced by speed · (t − t_k) along the normal), so the gap to the layer before is
 one spacing, whatever the time step. The volume rate is then exactly points · s² · speed (a particle stands for
 s³ of water); a `rate` sets the speed from the nozzle's actual point count, not its nominal area.
+
+An inlet (kind = "inlet") is the same nozzle with its layers entering one buffer depth behind its plane (the
+support radius rounded up to whole spacings), and as many layer intervals earlier, so that the water crosses the
+plane from `start` on as a nozzle's would; while it is open every particle in its buffer zone moves at the
+inflow velocity (inflow_kernels.impose_inflow), so the layers push the water ahead instead of being blocked by it.
 """
 
 from __future__ import annotations
@@ -24,9 +29,40 @@ MAX_NOZZLE_POINTS = 10_000_000
 
 
 @dataclasses.dataclass(frozen=True)
+class BufferZone:
+    """An inlet's buffer: the prism from `back` [m] (its back plane's centre) `depth` [m] along `normal`, across
+    the nozzle's shape, half a spacing wider than its lattice: a disc of radius half_a (half_b < 0) or a
+    rectangle of half sides half_a, half_b along the unit axes a, b. Open while start ≤ t < stop [s]."""
+
+    back: np.ndarray
+    normal: np.ndarray
+    a: np.ndarray
+    b: np.ndarray
+    half_a: float
+    half_b: float
+    depth: float
+    velocity: np.ndarray
+    start: float
+    stop: float
+
+    def open_at(self, t: float) -> bool:
+        return self.start <= t < self.stop
+
+    def contains(self, x: np.ndarray, margin: float, beyond: float = 0.0) -> np.ndarray:
+        """(K,) bool: which of the points x (K, 3) [m] lie in the zone, from `margin` [m] behind its back plane
+        (where its layers enter) to its plane (as inflow_kernels.in_zone), or `beyond` [m] past it."""
+        r = np.asarray(x, float) - self.back
+        u, w, along = r @ self.a, r @ self.b, r @ self.normal
+        across = u * u + w * w <= self.half_a**2 if self.half_b < 0 else \
+            (np.abs(u) <= self.half_a) & (np.abs(w) <= self.half_b)
+        return across & (along >= -margin) & (along < self.depth + beyond)
+
+
+@dataclasses.dataclass(frozen=True)
 class Nozzle:
-    """An emitter resolved at spacing s: points (P, 3) [m] of one layer on its plane, velocity (3,) [m/s],
-    interval s / speed [s] between layers, start and stop [s] (layers due before stop enter)."""
+    """An emitter resolved at spacing s: points (P, 3) [m] of one layer where it enters (on the nozzle's plane;
+    an inlet's, on its buffer's back plane), velocity (3,) [m/s], interval s / speed [s] between layers, start and
+    stop [s] (layers due before stop enter), buffer: an inlet's BufferZone (None for a nozzle)."""
 
     name: str
     points: np.ndarray
@@ -35,6 +71,7 @@ class Nozzle:
     start: float
     stop: float
     spacing: float
+    buffer: BufferZone | None = None
 
     @property
     def speed(self) -> float:
@@ -81,15 +118,36 @@ def nozzle_points(emitter: Emitter, spacing: float, where: str = "") -> np.ndarr
     return np.asarray(emitter.centre, float) + np.outer(u, a) + np.outer(v, b)
 
 
-def resolve(emitter: Emitter, spacing: float, end: float, where: str = "") -> Nozzle:
-    """The emitter at `spacing` for a run ending at `end` [s]. Raises SceneError when it lets nothing in."""
+def buffer_depth(spacing: float, support: float) -> float:
+    """An inlet buffer's depth [m]: the support radius in whole spacings, so that a particle just past the plane
+    has a full neighbourhood behind it."""
+    return math.ceil(support / spacing - 1e-9) * spacing
+
+
+def resolve(emitter: Emitter, spacing: float, end: float, where: str = "", support: float | None = None) -> Nozzle:
+    """The emitter at `spacing` for a run ending at `end` [s]; an inlet's buffer is `support` (the kernel's support
+    radius h [m]) deep. Raises SceneError when it lets nothing in."""
     points = nozzle_points(emitter, spacing, where)
     if len(points) == 0:  # a disc narrower than half a spacing holds only its centre, so never: kept as a guard
         raise SceneError(f"{where}emitter '{emitter.name}' holds no lattice point at spacing {spacing:g} m")
     speed = emitter.speed if emitter.speed is not None else emitter.rate / (len(points) * spacing**2)
     stop = end if emitter.stop is None else min(emitter.stop, end)
-    return Nozzle(emitter.name, points, speed * np.asarray(emitter.normal, float), spacing / speed,
-                  emitter.start, stop, spacing)
+    normal = np.asarray(emitter.normal, float)
+    velocity = speed * normal
+    if emitter.kind != "inlet":
+        return Nozzle(emitter.name, points, velocity, spacing / speed, emitter.start, stop, spacing)
+    if support is None:
+        raise TypeError("an inlet's buffer depth needs the kernel's support radius")
+    depth = buffer_depth(spacing, support)
+    a, b = emitter.axes()
+    if emitter.radius is not None:
+        half_a, half_b = emitter.radius + 0.5 * spacing, -1.0
+    else:
+        half_a, half_b = (0.5 * max(int(round(side / spacing)), 1) * spacing for side in emitter.size)
+    early = emitter.start - depth / speed
+    zone = BufferZone(np.asarray(emitter.centre, float) - depth * normal, normal, a, b, half_a, half_b, depth,
+                      velocity, early, stop)
+    return Nozzle(emitter.name, points - depth * normal, velocity, spacing / speed, early, stop, spacing, zone)
 
 
 def capacity(nozzles, seeded: int, end: float) -> int:

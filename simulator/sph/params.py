@@ -152,7 +152,7 @@ def derive(scene, domain_lower: np.ndarray) -> SimParams:
     down = gravity / g if g > 0 else np.array([0.0, -1.0, 0.0])
     tops = [max(float(np.dot(-down, corner)) for corner in box_corners(b.lower, b.upper)) for b in scene.fluid]
     # a nozzle's highest lattice point, and its speed, count as a fluid block's (issue 19)
-    nozzles = [resolve(e, spacing, timing["end"], f"{scene.path}: ") for e in scene.emitters]
+    nozzles = [resolve(e, spacing, timing["end"], f"{scene.path}: ", h) for e in scene.emitters]
     tops += [float(np.max(n.points @ -down)) for n in nozzles]
     speeds = [float(np.linalg.norm(b.velocity)) for b in scene.fluid] + [n.speed for n in nozzles]
     floor = min(float(np.dot(-down, corner)) for corner in box_corners(domain_lower, domain_lower))

@@ -116,6 +116,8 @@ class Solver:
         self._graphs = {}  # (dt, starting buffers) -> (graph or None, the buffer its last step listed)
         self.steps_done = 0
         self.observers = None  # probes, gauges, forces (observe.Observers): sampled at the start of each step
+        self.inlets = None  # every inlet's buffer zone (inflow_kernels.BufferZone) while one is open: set_inlets
+        self.inlet_of = None  # by particle id: the inlet whose buffer moves it, -1 none (allocated with the first)
         self._update_density()
 
     @property
@@ -162,6 +164,10 @@ class Solver:
         wp.launch(sk.acceleration_kernel(self.neighbors.name), dim=n, device=dev,
                   inputs=[src.x, src.v, src.rho, *lists, g, c, *wall.with_density(), self.gradient.scale, dt],
                   outputs=[self.diffusion, dst.x, dst.v])
+        if self.inlets is not None:
+            wp.launch(ik.impose_inflow, dim=n, device=dev,
+                      inputs=[src.x, src.ids, self.inlets, 0.5 * m.params.spacing, dt, wp.vec3(*m.params.gravity),
+                              m.params.mass, self.inlet_of], outputs=[dst.x, dst.v, self.inlet_work])
         if self.collision == "swept":
             wp.launch(ck.collide, dim=n, device=dev, inputs=[src.x, dst.x, dst.v, dt, m.field],
                       outputs=[self.contacts])
@@ -196,7 +202,7 @@ class Solver:
         if pairs and use_graph and self.device.is_cuda:
             # a graph replays the arrays it was captured on, and an odd step leaves the state in others: with
             # linked lists the state's buffer flips every step, with the sort the two id arrays swap
-            key = (dt, id(self.fluid), id(self.fluid.ids), self.n)  # a graph's launches hold n
+            key = (dt, id(self.fluid), id(self.fluid.ids), self.n, id(self.inlets))  # a graph's launches hold n
             if key not in self._graphs:
                 self._graphs[key] = (self._capture(dt), self.listed)
             graph, listed = self._graphs[key]
@@ -325,9 +331,10 @@ class Solver:
             target[ids] = values
         return tuple(out)
 
-    def emit(self, positions, velocities) -> int:
+    def emit(self, positions, velocities, inlet: int = -1) -> int:
         """Add particles (K, 3) [m], [m/s] at ρ0 in the slots after the live ones (issue 19's emitters); as many
-        as the capacity still holds. Returns how many were added."""
+        as the capacity still holds; inlet: the inlet (set_inlets' number) whose buffer moves them, -1 none.
+        Returns how many were added."""
         k = min(len(positions), self.capacity - self.n)
         if k <= 0:
             return 0
@@ -337,9 +344,33 @@ class Solver:
         s.ids[n:n + k].assign(np.arange(self.next_id, self.next_id + k, dtype=np.int32))
         if self.continuity:
             s.rho[n:n + k].fill_(self.model.params.rest_density)
+        if inlet >= 0:
+            self.inlet_of[self.next_id:self.next_id + k].fill_(inlet)
         self.next_id += k
         self._resize(n + k)
         return k
+
+    def set_inlets(self, zones, opened, adopt: bool = False) -> None:
+        """Every inlet's buffer zone (emitters.BufferZone, in the order `emit` numbers them) and which are open now.
+        adopt: every particle now in an open zone is that inlet's (a resumed run: the flags are not stored).
+        inlet_work gathers the energy [J] the zones give the fluid (take_inlet_work)."""
+        if self.inlet_of is None:
+            self.inlet_of = wp.full(self.capacity, -1, dtype=wp.int32, device=self.device)
+            self.inlet_work = wp.zeros(1, dtype=wp.float64, device=self.device)
+        self.inlets = wp.array([ik.device_zone(z, o) for z, o in zip(zones, opened)], dtype=ik.BufferZone,
+                               device=self.device) if any(opened) else None
+        if adopt and self.inlets is not None and self.n:
+            wp.launch(ik.adopt, dim=self.n, device=self.device,
+                      inputs=[self.fluid.x, self.fluid.ids, self.inlets, 0.5 * self.model.params.spacing],
+                      outputs=[self.inlet_of])
+
+    def take_inlet_work(self) -> float:
+        """The energy [J] the inlets gave the fluid since the last call (inflow_kernels.impose_inflow)."""
+        if self.inlet_of is None:
+            return 0.0
+        work = float(self.inlet_work.numpy()[0])
+        self.inlet_work.zero_()
+        return work
 
     def nearest_fluid(self, points) -> np.ndarray:
         """(K,) the distance [m] from each of `points` (K, 3) to the nearest live particle (h where none is within

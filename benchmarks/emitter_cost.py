@@ -1,7 +1,8 @@
 """Issue 19's cost target: a step of an emitting run at ~1M live particles against the same run without the
 emitter (dragon_box scaled, as simulate_bench.py), on the GPU. The emitting run has a 0.1 m square nozzle above
 the block, open through the timed steps, so its steps run in chunks between layers without CUDA graphs, plus the
-layers' uploads and re-sorts; a floor sink in the emitting run is timed as well (its once-a-frame compaction).
+layers' uploads and re-sorts; a floor sink in the emitting run is timed as well (its once-a-frame compaction), and
+the same nozzle as an inlet (kind = "inlet": its buffer zone's launch each step).
 Each variant is warmed up, then timed twice in alternating order over whole frames.
 
     python benchmarks/emitter_cost.py --device cuda
@@ -35,6 +36,8 @@ def variant_scene(base: Path, name: str, frames: int) -> Path:
         raw["emitter"] = [{"name": "tap", "centre": [0.5 * (lower[0] + upper[0]), min(top + 0.05, upper[1] - 0.02),
                                                      0.5 * (lower[2] + upper[2])],
                            "normal": [0.0, -1.0, 0.0], "size": [0.1, 0.1], "speed": 1.0}]
+    if name == "inlet":
+        raw["emitter"][0]["kind"] = "inlet"
     if name == "emitter+sink":
         raw["sink"] = [{"face": "y-"}]
     raw["time"]["end"] = (frames + 4) / raw["time"].get("output_rate", 30.0)
@@ -49,7 +52,7 @@ def main():
     args = parser.parse_args()
     wp.init()
     device = wp.get_device(args.device).alias
-    variants = ("none", "emitter", "emitter+sink")
+    variants = ("none", "emitter", "emitter+sink", "inlet")
     times = {v: [] for v in variants}
     live = {}
     with tempfile.TemporaryDirectory() as tmp:

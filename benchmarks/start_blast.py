@@ -1,6 +1,7 @@
 """Scenes users write themselves (benchmarks/scenes/, kept out of the tuning loop), scored as issue 15 asks: the
 fastest particle against the free-fall speed, particles rising over a spacing above the highest start, the energy
-budget's largest gain, the elastic energy the start stores, and the max speed after 0.1 s against 0.05 √(gH).
+budget's largest gain, the elastic energy the start stores, the max speed after 0.1 s against 0.05 √(gH), and for
+still water the interior pressure against ρ0 g depth over the last 0.1 s (analysis.interior_hydrostatic).
 Scenes with emitters (the *_tap scenes) start on their nozzles: the nozzle's top and speed count as a start; the
 particles risen over their start's energy height (height + v²/2g) are counted too, since a jet's splash may climb
 above its nozzle on its own energy.
@@ -79,8 +80,10 @@ def main():
                   f"{row['speed_over_free_fall']:.2f} × free fall, risen {row['risen']} ({row['risen_over_head']} over the "
                   f"start's height + v²/2g), energy gain "
                   f"{100 * row['energy_gain']:+.2f}%, start's elastic {100 * row['elastic_at_start_over_potential']:.2f}%"
-                  f" of its potential, after 0.1 s {late:.3f} m/s" + (f" (0.05 √(gH) = {bound:.3f})" if bound else ""),
-                  flush=True)
+                  f" of its potential, after 0.1 s {late:.3f} m/s" + (f" (0.05 √(gH) = {bound:.3f})" if bound else "")
+                  + (f", interior pressure / ρ0 g depth worst {100 * row['still_pressure_worst_interior']:.2f}% "
+                     f"(last 0.1 s; last frame {100 * row['still_pressure_worst_interior_last_frame']:.2f}%)"
+                     if row["still_pressure_worst_interior"] is not None else ""), flush=True)
     dev = wp.get_device(device)
     report = {"device": device, "card": dev.name, "warp": wp.__version__, "date": time.strftime("%Y-%m-%d"),
               "seeding": args.seeding, "overrides": overrides, "rows": rows}

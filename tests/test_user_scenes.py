@@ -73,3 +73,35 @@ def test_a_tap_poured_into_the_glass_or_onto_the_dragon_stays_within_free_fall(s
     assert s["over_free_fall"] < 1.5, f"{name}: max speed {s['over_free_fall']:.2f}× the free-fall speed"
     assert s["risen"] == 0, f"{name}: {s['risen']} particles rose over a spacing above the nozzle"
     assert s["energy_gain"] < 0.01, f"{name}: energy gained {100 * s['energy_gain']:.2f}%"
+
+
+def test_the_still_water_pressure_score_reads_hydrostatic_water_as_such():
+    """analysis.interior_hydrostatic on a lattice block of water 0.12 m deep: at the densities of ρ0 g depth it reads
+    within 0.5% (the surface estimated from the particles, half a spacing above the top layer); at ρ0 everywhere
+    (no pressure) 100% off; a mesh tank's interior is found from the particles alone (no box walls)."""
+    import numpy as np
+
+    from simulator.output.analysis import interior_hydrostatic
+
+    s, k = 0.01, 400.0
+    params = {"stiffness": k, "rest_density": 1000.0, "h": 2 * s, "spacing": s}
+    i = np.arange(12)
+    x = (np.stack(np.meshgrid(i, i, i, indexing="ij"), -1).reshape(-1, 3) + 0.5) * s
+    depth = 12 * s - x[:, 1]
+    hydrostatic = interior_hydrostatic(x, 1000.0 * (1 + 9.81 * depth / k), params)
+    assert hydrostatic["interior_particles"] > 100 and hydrostatic["worst_interior"] < 0.005, hydrostatic
+    assert interior_hydrostatic(x, np.full(len(x), 1000.0), params)["worst_interior"] == 1.0
+
+
+def test_still_water_in_the_rocker_arm_holds_hydrostatic_pressure_after_a_second(tmp_path):
+    """Issue 15's still-water pressure target in a curved mesh tank: the interior's pressure over the last 0.1 s of
+    a 1 s run within 2% of ρ0 g depth in every band of 2h (measured 0.46%; the armadillo, 2.5 min, 1.20%; both
+    read 1.9-2.1% at 0.2 s, while the start's motion is still settling)."""
+    from simulator.config import load_scene
+
+    run_scene(load_scene(SCENES / "rocker_tank.toml", {"time.end": 1.0}), output=tmp_path / "rocker.h5",
+              device="cpu", cache_directory=tmp_path / "cache")
+    s = spray_scores(tmp_path / "rocker.h5")
+    assert s["still_pressure_worst_interior"] < 0.02, f"worst band {100 * s['still_pressure_worst_interior']:.2f}% " \
+                                                      f"off ρ0 g depth: {s['still_pressure_bands']}"
+    assert s["max_speed_after_0.1s"] < s["still_bound_0.05_sqrt_gH"], s["max_speed_after_0.1s"]

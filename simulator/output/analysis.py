@@ -72,6 +72,40 @@ def hydrostatic_profile(positions: np.ndarray, densities: np.ndarray, params: di
 
 
 
+def full_support_count(spacing: float, h: float) -> int:
+    """Neighbours within h (itself included) of a point of the cubic lattice of pitch `spacing`."""
+    reach = int(np.ceil(h / spacing))
+    i = np.arange(-reach, reach + 1)
+    r2 = (i[:, None, None] ** 2 + i[None, :, None] ** 2 + i[None, None, :] ** 2) * spacing**2
+    return int(np.count_nonzero(r2 < h * h))
+
+
+def interior_hydrostatic(positions: np.ndarray, densities: np.ndarray, params: dict, up: int = 1) -> dict:
+    """Pressure p = k (ρ − ρ0) against ρ0 g depth in still water of any tank shape (a mesh tank's walls are not a
+    box): the interior is the particles whose support holds at least 95% of a full lattice's neighbours (so more
+    than about h from every wall and the surface) and more than 2h deep; the surface is the 99.5% height plus
+    half a spacing, as hydrostatic_profile's. Mean ratios in depth bands of 2h and the worst band's error, as
+    tank_at_rest is scored."""
+    from scipy.spatial import cKDTree
+
+    k, rho0, h, s = params["stiffness"], params["rest_density"], params["h"], params["spacing"]
+    live = np.isfinite(positions).all(axis=1)
+    x, rho = positions[live], densities[live]
+    counts = cKDTree(x).query_ball_point(x, r=h * (1 - 1e-6), return_length=True)
+    surface = float(np.percentile(x[:, up], 99.5) + 0.5 * s)
+    depth = surface - x[:, up]
+    interior = (counts >= 0.95 * full_support_count(s, h)) & (depth > 2 * h)
+    pressure = np.maximum(k * (rho - rho0), 0.0)
+    bands = []
+    for top in np.arange(2 * h, depth.max() + 1e-12, 2 * h):
+        band = interior & (depth >= top) & (depth < top + 2 * h)
+        if band.sum() >= 10:  # a band of a few particles is a corner of the tank, not a mean
+            bands.append({"depth": float(depth[band].mean()), "particles": int(band.sum()),
+                          "ratio": float(pressure[band].mean() / (rho0 * GRAVITY * depth[band].mean()))})
+    return {"surface": surface, "interior_particles": int(interior.sum()), "bands": bands,
+            "worst_interior": max((abs(b["ratio"] - 1) for b in bands), default=float("nan"))}
+
+
 def density_noise(positions: np.ndarray, densities: np.ndarray, h: float, rest_density: float,
                   min_neighbours: int = 20) -> float:
     """RMS over interior particles (`min_neighbours` or more within h) of (ρ_i − their neighbours' mean ρ) / ρ0: the
@@ -115,6 +149,7 @@ def spray_scores(path, up: int = 1) -> dict:
     with h5py.File(path, "r") as f:
         x = f["particles/fluid/position/value"][:]
         v = f["particles/fluid/velocity/value"][:]
+        rho = f["particles/fluid/density/value"][:]
         t = f["particles/fluid/position/time"][:]
         parameters = json.loads(f["parameters"].attrs["parameters"])
         spacing = parameters["spacing"]
@@ -136,10 +171,19 @@ def spray_scores(path, up: int = 1) -> dict:
     # still water's bound needs the depth of the first frame's water; a run that starts empty has none
     depth = top - float(x[0][seeded, up].min()) + spacing if seeded.any() else None
     potential0 = energy["potential"][0]
+    still = seeded.any() and start_speed == 0.0 and nozzle_speed == 0.0
+    # still water's pressure, the mean over the last 0.1 s of frames (the acoustic noise averaged out)
+    last = t >= t[-1] - 0.1 - 1e-9
+    hydrostatic = interior_hydrostatic(x[last].mean(axis=0), rho[last].mean(axis=0), parameters, up) \
+        if still and t[-1] >= 0.1 else None
+    last_frame = interior_hydrostatic(x[-1], rho[-1], parameters, up) if hydrostatic else None
     return {"max_speed": float(speed.max()), "free_fall_speed": free_fall,
             "speed_over_free_fall": float(speed.max() / free_fall), "risen": risen(x, spacing, up, top),
             "risen_over_head": risen(x, spacing, up, head),
             "energy_gain": float(energy["change"].max()), "energy_change_final": float(energy["change"][-1]),
             "elastic_at_start_over_potential": float(energy["elastic"][0] / potential0) if potential0 else 0.0,
             "max_speed_after_0.1s": float(late.max()) if len(late) else None,
-            "still_bound_0.05_sqrt_gH": 0.05 * float(np.sqrt(GRAVITY * depth)) if depth is not None else None}
+            "still_bound_0.05_sqrt_gH": 0.05 * float(np.sqrt(GRAVITY * depth)) if depth is not None else None,
+            "still_pressure_worst_interior": hydrostatic["worst_interior"] if hydrostatic else None,
+            "still_pressure_worst_interior_last_frame": last_frame["worst_interior"] if last_frame else None,
+            "still_pressure_bands": hydrostatic["bands"] if hydrostatic else None}

@@ -116,16 +116,20 @@ def test_a_nozzle_wholly_in_a_solid_is_refused_clearly(tmp_path):
     assert "Traceback" not in result.output
 
 
-@pytest.mark.parametrize("scene", ["tap", "pool", "inlet"])
+@pytest.mark.parametrize("scene", ["tap", "pool", "inlet", "inlet-at-cut"])
 def test_a_resumed_run_with_emitters_and_sinks_is_the_uninterrupted_one(tmp_path, scene):
     """Run to 0.25 s, resume to 0.45 s: every stored frame and every observable equal the run made in one go, bit
     for bit on the CPU. The tap has a layer in flight across the cut and particles drained before it; the pool's
     nozzle is under water, so the layers after the cut are blocked by the lists the resumed run rebuilds; the
-    inlet's buffer holds its own particles across the cut (the resumed run finds them in its open zone)."""
+    inlet's buffer holds its own particles across the cut (the resumed run finds them in its open zone); the late
+    inlet's zone opens at the cut itself (its first layer due in the cut's last step), so the resumed run must
+    open it, taking the pool's water there, as the uninterrupted run does, not find it open."""
     pool = POOL.replace("output_rate = 20.0", "output_rate = 100.0") + \
         '[[sink]]\nmin = [0.18, 0.0, 0.0]\nmax = [0.2, 0.2, 0.2]\n'
-    text = {"tap": TAP.replace("{flow}", "speed = 1.3"), "pool": pool,
-            "inlet": pool.replace("centre = [0.1,", "centre = [0.025,").replace("speed = 0.5", 'speed = 0.5\nkind = "inlet"')}[scene]
+    inlet = pool.replace("centre = [0.1,", "centre = [0.025,").replace("speed = 0.5", 'speed = 0.5\nkind = "inlet"')
+    text = {"tap": TAP.replace("{flow}", "speed = 1.3"), "pool": pool, "inlet": inlet,
+            # the zone opens depth / speed = 0.04 s before start: a hair before the cut at 0.25 s
+            "inlet-at-cut": inlet.replace('kind = "inlet"', 'kind = "inlet"\nstart = 0.289999')}[scene]
     (tmp_path / "tap.toml").write_text(text.replace("end = 0.4\n", "end = 0.45\n").replace("end = 0.1\n", "end = 0.45\n"))
     common = ["--device", "cpu", "--cache-dir", str(tmp_path / "cache"), "--quiet"]
     whole = ["scene", str(tmp_path / "tap.toml"), "-o", str(tmp_path / "whole.h5"), *common]
@@ -136,7 +140,11 @@ def test_a_resumed_run_with_emitters_and_sinks_is_the_uninterrupted_one(tmp_path
     assert result.exit_code == 0, result.output
     with h5py.File(tmp_path / "whole.h5", "r") as a, h5py.File(tmp_path / "cut.h5", "r") as b:
         what = "blocked" if scene == "pool" else "removed"
-        assert b[f"observables/{what}/value"][25] > 0, f"nothing {what} before the cut: the test tests less"
+        if scene == "inlet-at-cut":
+            emitted = b["observables/emitted/value"]
+            assert emitted[25] == 0 < emitted[26], f"the zone did not open just after the cut: {emitted[24:28]}"
+        else:
+            assert b[f"observables/{what}/value"][25] > 0, f"nothing {what} before the cut: the test tests less"
         for name in ("particles/fluid/position", "particles/fluid/velocity", "particles/fluid/density",
                      "observables/particles", "observables/emitted", "observables/removed", "observables/blocked",
                      "observables/energy_change", "observables/energy_in", "observables/energy_out"):

@@ -52,14 +52,21 @@ def run(tmp_path, text, name):
     return summary, out
 
 
-def crossing_rate(x, t, plane_x, inside, since):
-    """[m³/s] net volume crossing x = plane_x between frames, of particles inside(x) on either side, from `since`."""
+def net_crossed(x, plane_x, inside):
+    """(frames,) the net volume [m³] crossed through x = plane_x by each frame (since frame 0), counting particles
+    inside(x) on either side of a crossing."""
     ahead = x[..., 0] >= plane_x
     ok = np.isfinite(x[1:, :, 0]) & np.isfinite(x[:-1, :, 0])
     near = inside(x[1:]) | inside(x[:-1])
     net = (ok & near & ~ahead[:-1] & ahead[1:]).sum(1) - (ok & near & ahead[:-1] & ~ahead[1:]).sum(1)
-    first = int(np.searchsorted(t, since))
-    return net[first:].sum() * SPACING**3 / (t[-1] - t[first])
+    return np.concatenate([[0.0], np.cumsum(net) * SPACING**3])
+
+
+def crossing_rate(x, t, plane_x, inside, since):
+    """[m³/s] the slope of the volume crossed through x = plane_x from `since` on (a least-squares line through
+    the frames: the layers cross in steps, one every spacing / speed)."""
+    crossed, later = net_crossed(x, plane_x, inside), t >= since - 1e-9
+    return float(np.polyfit(t[later], crossed[later], 1)[0])
 
 
 def in_disc(x):
@@ -73,11 +80,35 @@ def pools(tmp_path_factory):
 
 
 def test_an_inlet_under_water_lets_in_its_rate_where_a_nozzle_is_blocked(pools):
+    """The water let in (the file's rows after the pool's 4,000) crosses x = 0.03 (half a spacing past the plane,
+    between two of the pool's lattice layers) at the asked rate, the slope from 0.1 s on."""
     asked = 13 * SPACING**2 * SPEED  # the disc of radius 2 spacings holds 13 lattice points
-    rates = {kind: crossing_rate(out["x"], out["t"], 0.025, in_disc, since=0.1) for kind, (_, out) in pools.items()}
+    rates = {kind: crossing_rate(out["x"][:, 4000:], out["t"], 0.03, in_disc, since=0.1)
+             for kind, (_, out) in pools.items()}
     assert abs(rates["inlet"] / asked - 1) <= 0.02, f"inlet: {rates['inlet']:.4g} m³/s through its plane, asked {asked:.4g}"
     assert rates["nozzle"] < 0.2 * asked, f"the nozzle under water let in {rates['nozzle']:.4g}: the test tests less"
-    assert pools["inlet"][0]["blocked"] == 0 and pools["nozzle"][0]["blocked"] > 0
+    assert pools["nozzle"][0]["blocked"] > 0
+
+
+def test_no_other_water_enters_an_open_inlet_zone(pools):
+    """The pool's own particles (the file's first 4,000 rows: seeded before any emitted) are never inside the open
+    zone (its back on the wall at x = 0.005, its plane at x = 0.025, the disc and half a spacing)."""
+    _, out = pools["inlet"]
+    x = out["x"][1:, :4000]  # frame 0 is the state before the zone opened and took its water
+    inside = (x[..., 0] >= 0.0) & (x[..., 0] < 0.025) & in_disc(x)
+    assert not inside.any(), f"{int(inside.sum())} pool particle-frames inside the open zone"
+
+
+def test_an_inlet_lets_in_from_start_to_stop_what_a_nozzle_would(tmp_path):
+    """Opened late and closed early (0.05 to 0.2 s of a 0.3 s run): it lets in the layers a nozzle lets in over
+    [start, stop) (8 of 13 points), and they cross its plane as a nozzle's would appear on it: none before start,
+    a layer every spacing / speed from 0.05 s, all by 0.19 s, and still all at stop (the zone's last moment)."""
+    text = POOL.replace("{kind}", "inlet").replace('kind = "inlet"', 'kind = "inlet"\nstart = 0.05\nstop = 0.2')
+    summary, out = run(tmp_path, text, "window")
+    assert summary["emitted"] == 8 * 13, summary["emitted"]
+    crossed = net_crossed(out["x"][:, 4000:], 0.025, in_disc) / SPACING**3
+    t = out["t"]
+    assert crossed[t < 0.05 - 1e-9].max() == 0 and np.all(crossed[(t > 0.19 - 1e-9) & (t < 0.2 + 1e-9)] == 104), crossed
 
 
 def test_an_inlet_under_water_leaves_the_pool_calm_and_makes_no_energy(pools):
@@ -139,21 +170,31 @@ def test_a_channel_fed_by_an_inlet_and_drained_by_a_sink_flows_steadily(tmp_path
 
 
 def test_an_inlets_layers_enter_a_buffer_depth_behind_its_plane():
-    """One support radius (rounded up to whole spacings) behind the plane, as many intervals early; the buffer's
-    layers count in the capacity."""
+    """One support radius (rounded up to whole spacings) behind the plane, depth / speed early (start and stop):
+    as many layers as the same nozzle's; open at the run's end, fed to the end (the buffer's 3 layers more)."""
     inlet = Emitter("in", (0.0, 0.0, 0.0), (1.0, 0.0, 0.0), 0.02, None, SPEED, None, 0.1, 0.3, "inlet")
     nozzle = resolve(inlet, SPACING, end=1.0, support=0.025)
     assert nozzle.buffer.depth == pytest.approx(0.03) and np.allclose(nozzle.points[:, 0], -0.03)
-    assert nozzle.start == pytest.approx(0.1 - 0.03 / SPEED)
+    assert nozzle.start == pytest.approx(0.1 - 0.03 / SPEED) and nozzle.stop == pytest.approx(0.3 - 0.03 / SPEED)
+    assert (nozzle.buffer.start, nozzle.buffer.stop) == (nozzle.start, 0.3)  # open until the last layer crosses
     plain = resolve(Emitter("in", (0.0, 0.0, 0.0), (1.0, 0.0, 0.0), 0.02, None, SPEED, None, 0.1, 0.3), SPACING, 1.0)
-    assert capacity([nozzle], 0, 1.0) == capacity([plain], 0, 1.0) + 3 * len(plain.points)
+    assert capacity([nozzle], 0, 1.0) == capacity([plain], 0, 1.0)
+    open_ended = resolve(Emitter("in", (0.0, 0.0, 0.0), (1.0, 0.0, 0.0), 0.02, None, SPEED, None, 0.1, None, "inlet"),
+                         SPACING, end=0.3, support=0.025)
+    assert capacity([open_ended], 0, 0.3) == capacity([plain], 0, 0.3) + 3 * len(plain.points)
 
 
 @pytest.mark.parametrize("change, message", [
-    (lambda t: t.replace('kind = "inlet"', 'kind = "pump"'), "kind"),
+    (lambda t: t.replace('kind = "inlet"', 'kind = "pump"'), "kind = 'pump' is not one of"),
     (lambda t: t.replace("centre = [0.025,", "centre = [0.005,"), "behind its plane"),
+    (lambda t: t.replace("max = [0.2, 0.1, 0.2]", "max = [0.2, 0.1, 0.2]\n[[object]]\nmesh = \"slab.obj\""),
+     "free space all that way"),
 ])
 def test_a_bad_inlet_is_one_clear_line(tmp_path, change, message):
+    """An unknown kind; a zone with no room behind its plane; a solid inside the zone (a slab filling the voxels
+    from x = 0.01 to 0.02, between its back at 0.005 and its plane at 0.025, both free)."""
+    import trimesh
+    trimesh.creation.box(bounds=[[0.011, 0.0, 0.0], [0.019, 0.2, 0.2]]).export(tmp_path / "slab.obj")
     (tmp_path / "bad.toml").write_text(change(POOL.replace("{kind}", "inlet")))
     result = CliRunner().invoke(main, ["scene", str(tmp_path / "bad.toml"), "-o", str(tmp_path / "b.h5"),
                                        "--device", "cpu", "--cache-dir", str(tmp_path / "cache")])

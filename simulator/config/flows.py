@@ -3,9 +3,9 @@
 An emitter is a nozzle, a disc (radius) or a rectangle (size = [a, b]), at `centre`, facing along `normal` (the
 inflow's direction), that lets water in at `speed` [m/s] or at a volume `rate` [m³/s] from `start` to `stop`
 [s]. kind = "nozzle" (the default) lets the layers appear on the nozzle's plane, skipping points where water
-already is; kind = "inlet" keeps a buffer zone one support radius deep behind the plane, where every particle
-moves at the inflow velocity, so the inflow pushes the water ahead of it (a nozzle under water, a channel's
-inflow: DualSPHysics' buffer zones). A rectangle's side a lies along the scene axis nearest the nozzle's plane among x, then z (for a normal
+already is; kind = "inlet" keeps a buffer zone one support radius deep behind the plane, where the inlet's own
+particles move at the inflow velocity and no other water may enter, so the inflow pushes the water ahead of it (a
+nozzle under water, a channel's inflow: DualSPHysics' buffer zones). A rectangle's side a lies along the scene axis nearest the nozzle's plane among x, then z (for a normal
 along x: z), projected into the plane; b along normal × a. A sink is a box (min, max) or a face of the
 domain (`face` = "x-", ..., "z+": the slab one support radius deep inside that wall) where particles leave.
 What the simulator makes of them (the nozzle's lattice, the layers' times, the capacity) is simulator/sph/emitters.py.

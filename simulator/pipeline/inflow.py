@@ -7,8 +7,9 @@ layer every nozzle lets in by the end, emitters.capacity). A layer is written in
 ones between steps (host to device, a few hundred particles); a frame's steps run in chunks between layers,
 so CUDA graphs are not replayed while a nozzle is open (the graph holds the launches' particle count). Sinks
 compact the live slots once a frame, after its steps: a particle that enters a sink stays for at most a frame.
-An inlet's buffer zone (emitters.BufferZone) is handed to the solver while it is open: its steps then set the
-velocity of every particle in it (the chunks also break where a zone closes).
+An inlet's buffer zone (emitters.BufferZone) is handed to the solver while it is open: its steps then move the
+inlet's own particles in it at the inflow velocity and keep other water out (the chunks also break where a zone
+closes).
 """
 
 from __future__ import annotations
@@ -51,15 +52,22 @@ class Flows:
     @staticmethod
     def _inside(nozzle: Nozzle, grid, where) -> Nozzle:
         """The nozzle without the points that lie outside the domain or in a solid voxel (never emitted); an
-        inlet's points must be free both where they enter (its buffer's back) and on its plane."""
+        inlet's points must be free on every layer of its buffer, from its back (where they enter) to its plane."""
         _, free = where_free(nozzle.points, grid)
-        if nozzle.buffer is not None:
-            _, on_plane = where_free(nozzle.points + nozzle.buffer.depth * nozzle.buffer.normal, grid)
-            if not (free & on_plane).any() and on_plane.any():
+        zone = nozzle.buffer
+        if zone is not None:
+            layers = int(round(zone.depth / nozzle.spacing))
+            _, on_plane = where_free(nozzle.points + zone.depth * zone.normal, grid)
+            if not on_plane.any():
+                raise SceneError(f"{where}: emitter '{nozzle.name}' (kind = \"inlet\"): every point of its plane lies "
+                                 "outside the domain or in a solid; move its centre into free space")
+            for layer in range(layers + 1):
+                free &= where_free(nozzle.points + layer * nozzle.spacing * zone.normal, grid)[1]
+            if not free.any():
                 raise SceneError(f"{where}: emitter '{nozzle.name}' (kind = \"inlet\"): its buffer zone reaches "
-                                 f"{nozzle.buffer.depth:g} m (the kernel's support) behind its plane, and every point "
-                                 "there lies outside the domain or in a solid; move the inlet that far into free space")
-            free &= on_plane
+                                 f"{zone.depth:g} m behind its plane (the kernel's support radius in whole spacings), "
+                                 "and none of its points has free space all that way (the domain's end or a solid is "
+                                 "nearer); move the inlet that far from them")
         if not free.any():
             raise SceneError(f"{where}: emitter '{nozzle.name}': every point of its nozzle lies outside the domain or "
                              "in a solid; move its centre into free space")
@@ -107,24 +115,23 @@ class Flows:
         due += [n.buffer.stop for n in self.nozzles if n.buffer is not None and n.buffer.stop > t]
         return min(due, default=math.inf)
 
-    def open_inlets(self, solver, t: float, resumed: bool = False) -> None:
+    def open_inlets(self, solver, t: float) -> None:
         """Tell the solver which inlets' buffer zones are open at time t (when that changed). A zone that opens
         takes the place of the water in it (a nozzle under water): those particles are removed and counted, and
         its own layers refill that volume; so the plane passes exactly the inlet's rate from its start on. Water
-        within half a spacing past the plane goes too: the zone's front layer enters on the plane itself.
-        resumed: the zones were open already (a resumed run), the particles in them are the inlets'."""
+        within half a spacing past the plane goes too: the zone's front layer enters on the plane itself."""
         opened = [z.open_at(t) for z in self.zones]
         if not self.zones or opened == self.opened:
             return
         before = self.opened or [False] * len(self.zones)
         opening = [z for z, now, was in zip(self.zones, opened, before) if now and not was]
-        if opening and not resumed and solver.n:
+        if opening and solver.n:
             margin = 0.5 * solver.model.params.spacing
             x, v, rho = solver.remove(lambda x, v: np.any([z.contains(x, margin, beyond=margin) for z in opening],
                                                           axis=0))
             self.removed += len(x)
             self.energy_out += self.energy(x, v) + self.elastic(rho, solver.gradient.value())
-        solver.set_inlets(self.zones, opened, adopt=resumed)
+        solver.set_inlets(self.zones, opened)
         self.opened = opened
 
     def advance(self, solver, steps: int, dt: float) -> None:
@@ -159,8 +166,11 @@ class Flows:
     def restore(self, solver, frames: int, substeps: int, dt: float, last: dict) -> None:
         """Where the boundary stood after `frames` frames of a run being resumed: the totals from its last frame's
         observables (`last`), each nozzle's layers from the same schedule `advance` keeps (a function of time)."""
+        opened = [False] * len(self.zones)
+
         def count_due(t):
             self.layers = [max(k, n.layers_due(t)) for k, n in zip(self.layers, self.nozzles)]
+            opened[:] = [z.open_at(t) for z in self.zones]  # as `advance` told the solver at this chunk's start
 
         for frame in range(frames):
             for _ in self._chunks(frame * substeps, substeps, dt, count_due):
@@ -169,7 +179,9 @@ class Flows:
         self.emitted, self.removed, self.blocked = int(last["emitted"]), int(last["removed"]), int(last["blocked"])
         self.energy_in, self.energy_out = float(last["energy_in"]), float(last["energy_out"])
         solver.next_id = seeded + self.emitted
-        self.open_inlets(solver, frames * substeps * dt, resumed=True)
+        if any(opened):  # the zones open during the cut's last chunk hold their inlets' particles
+            solver.set_inlets(self.zones, opened, adopt=True)
+        self.opened = opened  # a zone due to open at the cut opens (and takes its water) in the next advance
         # the lists of the loaded state, as the uninterrupted run had them after its frame's last step (and its
         # sinks' compaction): the next layer's crowding check walks them (the sort is stable: the next step's
         # build orders the slots as before)

@@ -8,9 +8,10 @@ one spacing, whatever the time step. The volume rate is then exactly points · s
 s³ of water); a `rate` sets the speed from the nozzle's actual point count, not its nominal area.
 
 An inlet (kind = "inlet") is the same nozzle with its layers entering one buffer depth behind its plane (the
-support radius rounded up to whole spacings), and as many layer intervals earlier, so that the water crosses the
-plane from `start` on as a nozzle's would; while it is open every particle in its buffer zone moves at the
-inflow velocity (inflow_kernels.impose_inflow), so the layers push the water ahead instead of being blocked by it.
+support radius rounded up to whole spacings), depth / speed earlier (start and stop both; one open at the run's
+end is fed to the end), so that the water crosses the plane from `start` to `stop` as a nozzle's would; while it is open its own particles in its buffer
+zone move at the inflow velocity and other water is kept out (inflow_kernels.impose_inflow), so the layers push
+the water ahead instead of being blocked by it.
 """
 
 from __future__ import annotations
@@ -144,10 +145,15 @@ def resolve(emitter: Emitter, spacing: float, end: float, where: str = "", suppo
         half_a, half_b = emitter.radius + 0.5 * spacing, -1.0
     else:
         half_a, half_b = (0.5 * max(int(round(side / spacing)), 1) * spacing for side in emitter.size)
-    early = emitter.start - depth / speed
+    # the layers enter depth / speed before they cross the plane, from start to stop: the zone is open from the
+    # first's entry to the last's crossing, so the plane passes the rate from start to stop, as a nozzle's would;
+    # an inlet still open at the run's end is fed to the end (its buffer full, not drained in the last moments)
+    lead = depth / speed
+    feed_until = stop if emitter.stop is None or emitter.stop >= end else stop - lead
     zone = BufferZone(np.asarray(emitter.centre, float) - depth * normal, normal, a, b, half_a, half_b, depth,
-                      velocity, early, stop)
-    return Nozzle(emitter.name, points - depth * normal, velocity, spacing / speed, early, stop, spacing, zone)
+                      velocity, emitter.start - lead, stop)
+    return Nozzle(emitter.name, points - depth * normal, velocity, spacing / speed, emitter.start - lead,
+                  feed_until, spacing, zone)
 
 
 def capacity(nozzles, seeded: int, end: float) -> int:

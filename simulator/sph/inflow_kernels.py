@@ -88,6 +88,25 @@ def adopt(x: wp.array(dtype=wp.vec3), ids: wp.array(dtype=wp.int32), zones: wp.a
 
 
 @wp.func
+def face_outward(p: wp.vec3, z: BufferZone, margin: float) -> wp.vec3:
+    """The outward normal of the zone's face that p, outside the zone, lies beyond: a side (the disc's radial
+    direction, the rectangle's nearer side), else its back or its plane."""
+    r = p - z.back
+    u = wp.dot(r, z.a)
+    w = wp.dot(r, z.b)
+    if z.half_b < 0.0:
+        if u * u + w * w > z.half_a * z.half_a:
+            return wp.normalize(u * z.a + w * z.b)
+    elif wp.abs(u) > z.half_a or wp.abs(w) > z.half_b:
+        if wp.abs(u) / z.half_a > wp.abs(w) / z.half_b:
+            return wp.sign(u) * z.a
+        return wp.sign(w) * z.b
+    if wp.dot(r, z.normal) < -margin:
+        return -z.normal
+    return z.normal
+
+
+@wp.func
 def constrained_work(x_free: wp.vec3, v_free: wp.vec3, x_held: wp.vec3, v_held: wp.vec3, gravity: wp.vec3,
                      mass: float) -> wp.float64:
     """The kinetic + potential energy [J] a constraint gives a particle: its state held against its state free."""
@@ -102,9 +121,9 @@ def impose_inflow(start: wp.array(dtype=wp.vec3), ids: wp.array(dtype=wp.int32),
     """After the kick-drift. An inlet's own particle (one its layers let in) that began the step in its open zone
     moves at the inflow velocity instead (x = start + v_in dt), whatever the forces on it; out of the zone (past
     the plane) it is free fluid for good. Other water may not enter an open zone: the zone is a pipe to it, walls
-    on every side and a one-way plane (a particle about to enter stays where it began the step, its velocity's
-    part along that move removed). So the plane passes the inlet's own layers only, at its rate, and an inlet
-    under water is neither blocked nor a pump. work[0] gathers the energy [J] both give the fluid (the inlets'
+    on every side and a one-way plane (a particle about to enter stays where it began the step, and loses its
+    velocity into the face it would cross: a slip wall). So the plane passes the inlet's own layers only, at its
+    rate, and an inlet under water is neither blocked nor a pump. work[0] gathers the energy [J] both give the fluid (the inlets'
     work against the water's pressure, for the energy budget). The collision and the density's rate come after."""
     i = wp.tid()
     k = inlet_of[ids[i]]
@@ -124,12 +143,8 @@ def impose_inflow(start: wp.array(dtype=wp.vec3), ids: wp.array(dtype=wp.int32),
     for j in range(zones.shape[0]):
         z = zones[j]
         if z.is_open != 0 and in_zone(x_free, z, margin) and not in_zone(p, z, margin):
-            move = x_free - p
-            length = wp.length(move)
-            v_held = v_free
-            if length > 0.0:
-                direction = move / length
-                v_held = v_free - wp.dot(v_free, direction) * direction
+            outward = face_outward(p, z, margin)
+            v_held = v_free - wp.min(wp.dot(v_free, outward), 0.0) * outward
             v[i] = v_held
             x[i] = p
             wp.atomic_add(work, 0, constrained_work(x_free, v_free, p, v_held, gravity, mass))

@@ -359,6 +359,7 @@ class Solver:
             self.inlet_work = wp.zeros(1, dtype=wp.float64, device=self.device)
         self.inlets = wp.array([ik.device_zone(z, o) for z, o in zip(zones, opened)], dtype=ik.BufferZone,
                                device=self.device) if any(opened) else None
+        self._graphs.clear()  # a graph holds the zones' array it was captured with
         if adopt and self.inlets is not None and self.n:
             wp.launch(ik.adopt, dim=self.n, device=self.device,
                       inputs=[self.fluid.x, self.fluid.ids, self.inlets, 0.5 * self.model.params.spacing],

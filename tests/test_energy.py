@@ -115,6 +115,7 @@ def test_warnings_name_what_no_physics_explains():
     spray = {"max_speed": 1.6 * free_fall_speed(params), "energy_change": 0.02}
     messages = artefacts(3, spray, params, warned)
     assert "1.60 × the free-fall speed" in messages[0] and "2.0% above its start" in messages[1]
+    assert "water hammer" in messages[0] and "density diffusion" not in messages[0], "the cause the budget found"
     assert artefacts(4, spray, params, warned) == [], "each warning once a run"
     assert "the start is compressed" in compressed_start({"energy_elastic": 2.95, "energy_potential": 5.07})
     assert compressed_start({"energy_elastic": 1e-9, "energy_potential": 5.07}) == ""

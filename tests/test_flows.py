@@ -281,3 +281,24 @@ def test_an_emitter_only_scene_without_a_domain_gets_a_grid_around_its_nozzle(tm
             "radius = 0.02\nspeed = 1.0\n[time]\nend = 0.05\n")
     summary, s = run(tmp_path, text, name="bare")
     assert summary["emitted"] > 0 and s["particles"][-1] == summary["emitted"]
+
+
+def test_a_sinks_drain_on_the_device_keeps_the_others_in_order_and_counts_what_it_took(tmp_path):
+    """Solver.drain against the host's reckoning on the pool: the particles outside the box stay, in their order,
+    in the first slots; the count and the kinetic + potential + elastic energy of those inside come out as the
+    host computes them (Flows.energy, Flows.elastic; the device forms each term in float32, as the budget does)."""
+    (tmp_path / "pool.toml").write_text(POOL)
+    setup = prepare(tmp_path / "pool.toml", device="cpu", cache_directory=tmp_path / "cache")
+    solver, flows = setup.solver, setup.flows
+    solver.advance(5, setup.dt)
+    n = solver.n
+    x, v = solver.fluid.x.numpy()[:n].copy(), solver.fluid.v.numpy()[:n].copy()
+    rho, ids = solver.fluid.rho.numpy()[:n].copy(), solver.fluid.ids.numpy()[:n].copy()
+    lower, upper = np.array([0.0, 0.0, 0.0]), np.array([0.2, 0.05, 0.07])
+    inside = np.all((x >= lower) & (x <= upper), axis=1)
+    expected = flows.energy(x[inside], v[inside]) + flows.elastic(rho[inside], solver.gradient.value())
+    gone, energy = solver.drain([lower], [upper])
+    assert gone == int(inside.sum()) > 0 and solver.n == n - gone
+    assert np.array_equal(solver.fluid.ids.numpy()[:solver.n], ids[~inside])
+    assert np.array_equal(solver.fluid.x.numpy()[:solver.n], x[~inside])
+    assert energy == pytest.approx(expected, rel=1e-6), (energy, expected)

@@ -6,7 +6,8 @@ The solver's live particles are the first `n` slots of arrays allocated once at 
 layer every nozzle lets in by the end, emitters.capacity). A layer is written into the slots after the live
 ones between steps (host to device, a few hundred particles); a frame's steps run in chunks between layers,
 so CUDA graphs are not replayed while a nozzle is open (the graph holds the launches' particle count). Sinks
-compact the live slots once a frame, after its steps: a particle that enters a sink stays for at most a frame.
+compact the live slots once a frame, after its steps, on the device (Solver.drain): a particle that enters a sink
+stays for at most a frame.
 An inlet's buffer zone (emitters.BufferZone) is handed to the solver while it is open: its steps then move the
 inlet's own particles in it at the inflow velocity and keep other water out (the chunks also break where a zone
 closes).
@@ -146,9 +147,9 @@ class Flows:
             solver.advance(chunk, dt, use_graph=math.isinf(self.next_due(t)), frame_start=frame_start)
         self.energy_in += solver.take_inlet_work()
         if self.sinks:
-            x, v, rho = solver.remove(self.in_a_sink)
-            self.removed += len(x)
-            self.energy_out += self.energy(x, v) + self.elastic(rho, solver.gradient.value())
+            gone, energy = solver.drain([lower for lower, _ in self.sinks], [upper for _, upper in self.sinks])
+            self.removed += gone
+            self.energy_out += energy
 
     def _chunks(self, first_step: int, steps: int, dt: float, at_start):
         """The schedule of a frame's steps: at_start(t) at each chunk's start (the layers due then enter), then
@@ -186,12 +187,6 @@ class Flows:
         # sinks' compaction): the next layer's crowding check walks them (the sort is stable: the next step's
         # build orders the slots as before)
         solver.relist()
-
-    def in_a_sink(self, x: np.ndarray, v: np.ndarray) -> np.ndarray:
-        inside = np.zeros(len(x), bool)
-        for lower, upper in self.sinks:
-            inside |= np.all((x >= lower) & (x <= upper), axis=1)
-        return inside
 
     def counts(self, live: int) -> dict:
         """The per-frame observables of the boundary (writer.FLOW_OBSERVABLES): live particles, emitted and

@@ -1,5 +1,6 @@
 """The emitters' device side (issue 19): how near the fluid comes to each point of a layer about to enter, so that
-no particle is emitted into another (a nozzle under water, or water backed up to it)."""
+no particle is emitted into another (a nozzle under water, or water backed up to it); the inlets' buffer zones;
+and the sinks' compaction of the live slots."""
 
 from __future__ import annotations
 
@@ -7,6 +8,7 @@ import functools
 
 import warp as wp
 
+from . import energy_kernels as ek
 from . import sph_kernels as sk
 from .cells import CellGrid
 from .walks import Points, generated_kernel, points_of, stencil_walk
@@ -149,3 +151,46 @@ def impose_inflow(start: wp.array(dtype=wp.vec3), ids: wp.array(dtype=wp.int32),
             x[i] = p
             wp.atomic_add(work, 0, constrained_work(x_free, v_free, p, v_held, gravity, mass))
             return
+
+
+@wp.kernel
+def keep_outside_boxes(x: wp.array(dtype=wp.vec3), lower: wp.array(dtype=wp.vec3), upper: wp.array(dtype=wp.vec3),
+                       keep: wp.array(dtype=wp.int32)):
+    """keep[i] = 0 for a particle inside any of the boxes [lower, upper] (the sinks, faces included), else 1."""
+    i = wp.tid()
+    p = x[i]
+    keep[i] = 1
+    for b in range(lower.shape[0]):
+        lo = lower[b]
+        hi = upper[b]
+        if p[0] >= lo[0] and p[0] <= hi[0] and p[1] >= lo[1] and p[1] <= hi[1] and p[2] >= lo[2] and p[2] <= hi[2]:
+            keep[i] = 0
+
+
+@wp.kernel
+def compact_kept(keep: wp.array(dtype=wp.int32), slot: wp.array(dtype=wp.int32), x: wp.array(dtype=wp.vec3),
+                 v: wp.array(dtype=wp.vec3), ids: wp.array(dtype=wp.int32), rho: wp.array(dtype=float),
+                 c: sk.Constants, floor: float, pressure_scale: wp.array(dtype=float), x_out: wp.array(dtype=wp.vec3),
+                 v_out: wp.array(dtype=wp.vec3), ids_out: wp.array(dtype=wp.int32), rho_out: wp.array(dtype=float),
+                 removed: wp.array(dtype=wp.float64)):
+    """The kept particles into slot[i] (an exclusive scan of keep: their order stays); the others' kinetic,
+    potential and elastic energy [J] into removed[0:3] (as energy_kernels.sum_fluid_energy counts them), the
+    energy the sinks take out of the budget; the density carried when rho_out has entries (the continuity's: with
+    the summation both states share one density array, recomputed each step)."""
+    i = wp.tid()
+    if keep[i] != 0:
+        j = slot[i]
+        x_out[j] = x[i]
+        v_out[j] = v[i]
+        ids_out[j] = ids[i]
+        if rho_out.shape[0] > 0:
+            rho_out[j] = rho[i]
+        return
+    vi = v[i]
+    g = wp.length(c.gravity)
+    height = float(0.0)
+    if g > 0.0:
+        height = -wp.dot(x[i], c.gravity) / g - floor
+    wp.atomic_add(removed, 0, wp.float64(0.5 * c.mass * wp.dot(vi, vi)))
+    wp.atomic_add(removed, 1, wp.float64(c.mass * g * height))
+    wp.atomic_add(removed, 2, wp.float64(pressure_scale[0] * c.mass) * ek.elastic_energy_per_mass(rho[i], c))

@@ -403,6 +403,37 @@ class Solver:
         self._resize(left)
         return x[gone], v[gone], rho[gone]
 
+    def drain(self, lower, upper) -> tuple[int, float]:
+        """Remove the live particles inside any of the boxes (K, 3) [lower, upper] [m] (issue 19's sinks), on the
+        device: the others move up into the first slots, in their order (a scan of keep flags, then a scatter into
+        the scratch buffer, which becomes the state). Returns (how many were removed, the kinetic + potential +
+        elastic energy [J] they took, as the budget counts it)."""
+        n = self.n
+        if n == 0 or len(lower) == 0:
+            return 0, 0.0
+        if getattr(self, "_keep", None) is None:  # allocated with the first sink's drain
+            self._keep = wp.empty(self.capacity, dtype=wp.int32, device=self.device)
+            self._slot = wp.empty(self.capacity, dtype=wp.int32, device=self.device)
+            self._removed = wp.zeros(3, dtype=wp.float64, device=self.device)
+            self._no_density = wp.empty(0, dtype=float, device=self.device)
+        boxes = [wp.array(np.asarray(b, np.float32).reshape(-1, 3), dtype=wp.vec3, device=self.device)
+                 for b in (lower, upper)]
+        src, dst, dev = self.fluid, self.scratch, self.device
+        wp.launch(ik.keep_outside_boxes, dim=n, device=dev, inputs=[src.x, *boxes], outputs=[self._keep])
+        wp.utils.array_scan(self._keep, self._slot, inclusive=False)
+        self._removed.zero_()
+        rho_out = dst.rho if self.continuity else self._no_density
+        wp.launch(ik.compact_kept, dim=n, device=dev,
+                  inputs=[self._keep, self._slot, src.x, src.v, src.ids, src.rho, self.model.constants, self.floor,
+                          self.gradient.scale],
+                  outputs=[dst.x, dst.v, dst.ids, rho_out, self._removed])
+        left = int(self._slot[n - 1:n].numpy()[0]) + int(self._keep[n - 1:n].numpy()[0])
+        if left == n:
+            return 0, 0.0
+        self.fluid, self.scratch = dst, src
+        self._resize(left)
+        return n - left, float(self._removed.numpy().sum())
+
     def relist(self) -> None:
         """Build the neighbour lists (and densities) of the current state now, as a step's start does."""
         if self.n:

@@ -99,6 +99,22 @@ def test_no_other_water_enters_an_open_inlet_zone(pools):
     assert not inside.any(), f"{int(inside.sum())} pool particle-frames inside the open zone"
 
 
+def test_the_zone_counts_the_water_it_holds_off(tmp_path):
+    """The pool presses on the open zone's sides: the particle-steps held off it are counted each frame (what a
+    diverging run's message then names as the likely cause)."""
+    from simulator.pipeline.run import prepare
+
+    (tmp_path / "pool.toml").write_text(POOL.replace("{kind}", "inlet"))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        setup = prepare(tmp_path / "pool.toml", device="cpu", cache_directory=tmp_path / "cache")
+        held = []
+        for _ in range(5):
+            setup.flows.advance(setup.solver, setup.substeps, setup.dt)
+            held.append(setup.flows.held)
+    assert max(held) > 0, held
+
+
 def test_an_inlet_lets_in_from_start_to_stop_what_a_nozzle_would(tmp_path):
     """Opened late and closed early (0.05 to 0.2 s of a 0.3 s run): it lets in the layers a nozzle lets in over
     [start, stop) (8 of 13 points), and they cross its plane as a nozzle's would appear on it: none before start,
@@ -125,7 +141,7 @@ def test_an_inlet_under_water_leaves_the_pool_calm_and_makes_no_energy(pools):
 def test_the_budget_counts_the_inlets_work(tmp_path, monkeypatch):
     """Without the inlet's work against the pool's pressure counted as energy brought in, the same run's budget
     gains (the counting is what keeps it honest)."""
-    monkeypatch.setattr(Solver, "take_inlet_work", lambda self: 0.0)
+    monkeypatch.setattr(Solver, "take_inlet_work", lambda self: (0.0, 0))
     _, out = run(tmp_path, POOL.replace("{kind}", "inlet").replace("end = 0.3", "end = 0.2"), "uncounted")
     assert np.nanmax(out["energy_change"]) > 0.01, f"gain uncounted {np.nanmax(out['energy_change']):+.2%}: tests nothing"
 

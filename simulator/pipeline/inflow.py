@@ -48,6 +48,7 @@ class Flows:
         self.mass, self.gravity, self.floor = params.mass, np.asarray(params.gravity, float), floor
         self.rest_density, self.stiffness = params.rest_density, params.stiffness
         self.emitted = self.removed = self.blocked = 0
+        self.held = 0  # particle-steps the inlets' zones kept water out in the last frame (run.py's hint)
         self.energy_in = self.energy_out = 0.0
 
     @staticmethod
@@ -145,7 +146,8 @@ class Flows:
 
         for t, chunk in self._chunks(frame_start, steps, dt, at_start):
             solver.advance(chunk, dt, use_graph=math.isinf(self.next_due(t)), frame_start=frame_start)
-        self.energy_in += solver.take_inlet_work()
+        work, self.held = solver.take_inlet_work()
+        self.energy_in += work
         if self.sinks:
             gone, energy = solver.drain([lower for lower, _ in self.sinks], [upper for _, upper in self.sinks])
             self.removed += gone

@@ -268,8 +268,13 @@ def _run_scene(scene, out: Path, end_time, device, neighbors, collision, cache_d
             diag = budget(diagnostics(), start_energy)
             symptom = divergence(diag, params)
             if symptom:
-                raise SimulationError(instability_message(frame, frame * params.frame_dt, symptom, diag, previous,
-                                                           params, dt))
+                message = instability_message(frame, frame * params.frame_dt, symptom, diag, previous, params, dt)
+                if flows and flows.held:  # what the channel_pier scene without its headwall showed (issue 19)
+                    message += (f"; water pressed against an inlet's buffer zone from outside in this frame "
+                                f"({flows.held} particle-steps held off it): a zone's faces have no wall samples, "
+                                "so water resting on them expands without bound; put the zone against walls or "
+                                "inside a pipe (docs/scene-format.md, Inlets)")
+                raise SimulationError(message)
             samples = observers.collect(first_step, solver.steps_done) if observers else None
             writer.append(frame * params.frame_dt, solver.steps_done, *with_pressure(solver.state(), params), diag,
                           samples, dt, solver.solver_order())

@@ -119,7 +119,8 @@ def constrained_work(x_free: wp.vec3, v_free: wp.vec3, x_held: wp.vec3, v_held: 
 @wp.kernel
 def impose_inflow(start: wp.array(dtype=wp.vec3), ids: wp.array(dtype=wp.int32), zones: wp.array(dtype=BufferZone),
                   margin: float, dt: float, gravity: wp.vec3, mass: float, inlet_of: wp.array(dtype=wp.int32),
-                  x: wp.array(dtype=wp.vec3), v: wp.array(dtype=wp.vec3), work: wp.array(dtype=wp.float64)):
+                  x: wp.array(dtype=wp.vec3), v: wp.array(dtype=wp.vec3), work: wp.array(dtype=wp.float64),
+                  held: wp.array(dtype=wp.int32)):
     """After the kick-drift. An inlet's own particle (one its layers let in) that began the step in its open zone
     moves at the inflow velocity instead (x = start + v_in dt), whatever the forces on it; out of the zone (past
     the plane) it is free fluid for good. Other water may not enter an open zone: the zone is a pipe to it, walls
@@ -150,6 +151,7 @@ def impose_inflow(start: wp.array(dtype=wp.vec3), ids: wp.array(dtype=wp.int32),
             v[i] = v_held
             x[i] = p
             wp.atomic_add(work, 0, constrained_work(x_free, v_free, p, v_held, gravity, mass))
+            wp.atomic_add(held, 0, 1)
             return
 
 

@@ -167,7 +167,7 @@ class Solver:
         if self.inlets is not None:
             wp.launch(ik.impose_inflow, dim=n, device=dev,
                       inputs=[src.x, src.ids, self.inlets, 0.5 * m.params.spacing, dt, wp.vec3(*m.params.gravity),
-                              m.params.mass, self.inlet_of], outputs=[dst.x, dst.v, self.inlet_work])
+                              m.params.mass, self.inlet_of], outputs=[dst.x, dst.v, self.inlet_work, self.inlet_held])
         if self.collision == "swept":
             wp.launch(ck.collide, dim=n, device=dev, inputs=[src.x, dst.x, dst.v, dt, m.field],
                       outputs=[self.contacts])
@@ -353,10 +353,12 @@ class Solver:
     def set_inlets(self, zones, opened, adopt: bool = False) -> None:
         """Every inlet's buffer zone (emitters.BufferZone, in the order `emit` numbers them) and which are open now.
         adopt: every particle now in an open zone is that inlet's (a resumed run: the flags are not stored).
-        inlet_work gathers the energy [J] the zones give the fluid (take_inlet_work)."""
+        inlet_work gathers the energy [J] the zones give the fluid, inlet_held the particles they keep out
+        (take_inlet_work)."""
         if self.inlet_of is None:
             self.inlet_of = wp.full(self.capacity, -1, dtype=wp.int32, device=self.device)
             self.inlet_work = wp.zeros(1, dtype=wp.float64, device=self.device)
+            self.inlet_held = wp.zeros(1, dtype=wp.int32, device=self.device)
         self.inlets = wp.array([ik.device_zone(z, o) for z, o in zip(zones, opened)], dtype=ik.BufferZone,
                                device=self.device) if any(opened) else None
         self._graphs.clear()  # a graph holds the zones' array it was captured with
@@ -365,13 +367,15 @@ class Solver:
                       inputs=[self.fluid.x, self.fluid.ids, self.inlets, 0.5 * self.model.params.spacing],
                       outputs=[self.inlet_of])
 
-    def take_inlet_work(self) -> float:
-        """The energy [J] the inlets gave the fluid since the last call (inflow_kernels.impose_inflow)."""
+    def take_inlet_work(self) -> tuple[float, int]:
+        """(the energy [J] the inlets gave the fluid, the particle-steps their zones kept water out) since the last
+        call (inflow_kernels.impose_inflow)."""
         if self.inlet_of is None:
-            return 0.0
-        work = float(self.inlet_work.numpy()[0])
+            return 0.0, 0
+        work, held = float(self.inlet_work.numpy()[0]), int(self.inlet_held.numpy()[0])
         self.inlet_work.zero_()
-        return work
+        self.inlet_held.zero_()
+        return work, held
 
     def nearest_fluid(self, points) -> np.ndarray:
         """(K,) the distance [m] from each of `points` (K, 3) to the nearest live particle (h where none is within

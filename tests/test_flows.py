@@ -283,14 +283,16 @@ def test_an_emitter_only_scene_without_a_domain_gets_a_grid_around_its_nozzle(tm
     assert summary["emitted"] > 0 and s["particles"][-1] == summary["emitted"]
 
 
-def test_a_sinks_drain_on_the_device_keeps_the_others_in_order_and_counts_what_it_took(tmp_path):
+@pytest.mark.parametrize("neighbors, density", [("sorted", "continuity"), ("linked", "summation")])
+def test_a_sinks_drain_on_the_device_keeps_the_others_in_order_and_counts_what_it_took(tmp_path, neighbors, density):
     """Solver.drain against the host's reckoning on the pool: the particles outside the box stay, in their order,
     in the first slots; the count and the kinetic + potential + elastic energy of those inside come out as the
     host computes them (Flows.energy, Flows.elastic; the device forms each term in float32, as the budget does)."""
-    (tmp_path / "pool.toml").write_text(POOL)
-    setup = prepare(tmp_path / "pool.toml", device="cpu", cache_directory=tmp_path / "cache")
+    (tmp_path / "pool.toml").write_text(POOL + f'[physics]\ndensity = "{density}"\n')
+    setup = prepare(tmp_path / "pool.toml", device="cpu", cache_directory=tmp_path / "cache", neighbors=neighbors)
     solver, flows = setup.solver, setup.flows
     solver.advance(5, setup.dt)
+    assert solver.drain([np.full(3, 5.0)], [np.full(3, 6.0)]) == (0, 0.0)  # a box the water is not in
     n = solver.n
     x, v = solver.fluid.x.numpy()[:n].copy(), solver.fluid.v.numpy()[:n].copy()
     rho, ids = solver.fluid.rho.numpy()[:n].copy(), solver.fluid.ids.numpy()[:n].copy()

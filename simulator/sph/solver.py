@@ -118,6 +118,8 @@ class Solver:
         self.observers = None  # probes, gauges, forces (observe.Observers): sampled at the start of each step
         self.inlets = None  # every inlet's buffer zone (inflow_kernels.BufferZone) while one is open: set_inlets
         self.inlet_of = None  # by particle id: the inlet whose buffer moves it, -1 none (allocated with the first)
+        self._keep = None  # the sinks' drain: keep flags and their scan (allocated with the first drain)
+        self._boxes = (None, None)  # the sinks' boxes as last uploaded: (their bytes, device arrays)
         self._update_density()
 
     @property
@@ -415,25 +417,27 @@ class Solver:
         n = self.n
         if n == 0 or len(lower) == 0:
             return 0, 0.0
-        if getattr(self, "_keep", None) is None:  # allocated with the first sink's drain
+        if self._keep is None:
             self._keep = wp.empty(self.capacity, dtype=wp.int32, device=self.device)
             self._slot = wp.empty(self.capacity, dtype=wp.int32, device=self.device)
             self._removed = wp.zeros(3, dtype=wp.float64, device=self.device)
             self._no_density = wp.empty(0, dtype=float, device=self.device)
-        boxes = [wp.array(np.asarray(b, np.float32).reshape(-1, 3), dtype=wp.vec3, device=self.device)
-                 for b in (lower, upper)]
+        key = (np.asarray(lower, np.float32).tobytes(), np.asarray(upper, np.float32).tobytes())
+        if self._boxes[0] != key:  # the sinks are fixed: uploaded once
+            self._boxes = (key, [wp.array(np.asarray(b, np.float32).reshape(-1, 3), dtype=wp.vec3, device=self.device)
+                                 for b in (lower, upper)])
         src, dst, dev = self.fluid, self.scratch, self.device
-        wp.launch(ik.keep_outside_boxes, dim=n, device=dev, inputs=[src.x, *boxes], outputs=[self._keep])
-        wp.utils.array_scan(self._keep, self._slot, inclusive=False)
+        wp.launch(ik.keep_outside_boxes, dim=n, device=dev, inputs=[src.x, *self._boxes[1]], outputs=[self._keep])
+        wp.utils.array_scan(self._keep[:n], self._slot[:n], inclusive=False)
+        left = int(self._slot[n - 1:n].numpy()[0]) + int(self._keep[n - 1:n].numpy()[0])
+        if left == n:  # nothing in a sink: the state stays where it is
+            return 0, 0.0
         self._removed.zero_()
         rho_out = dst.rho if self.continuity else self._no_density
         wp.launch(ik.compact_kept, dim=n, device=dev,
                   inputs=[self._keep, self._slot, src.x, src.v, src.ids, src.rho, self.model.constants, self.floor,
                           self.gradient.scale],
                   outputs=[dst.x, dst.v, dst.ids, rho_out, self._removed])
-        left = int(self._slot[n - 1:n].numpy()[0]) + int(self._keep[n - 1:n].numpy()[0])
-        if left == n:
-            return 0, 0.0
         self.fluid, self.scratch = dst, src
         self._resize(left)
         return n - left, float(self._removed.numpy().sum())

@@ -23,6 +23,20 @@ def elastic_energy_per_mass(rho: float, c: Constants) -> wp.float64:
     return wp.float64(c.stiffness) * (wp.log(ratio) + wp.float64(1.0) / ratio - wp.float64(1.0))
 
 
+@wp.func
+def add_particle_energy(x: wp.vec3, v: wp.vec3, rho: float, c: Constants, floor: float, scale: float,
+                        totals: wp.array(dtype=wp.float64)):
+    """totals += one fluid particle's [kinetic ½ m v², potential m |g| (height above the floor), elastic s m e(ρ)]
+    [J] (the budget's sums, and what a sink takes out of them)."""
+    g = wp.length(c.gravity)
+    height = float(0.0)
+    if g > 0.0:
+        height = -wp.dot(x, c.gravity) / g - floor
+    wp.atomic_add(totals, 0, wp.float64(0.5 * c.mass * wp.dot(v, v)))
+    wp.atomic_add(totals, 1, wp.float64(c.mass * g * height))
+    wp.atomic_add(totals, 2, wp.float64(scale * c.mass) * elastic_energy_per_mass(rho, c))
+
+
 @wp.kernel
 def sum_fluid_energy(x: wp.array(dtype=wp.vec3), v: wp.array(dtype=wp.vec3), rho: wp.array(dtype=float),
                      c: Constants, floor: float, pressure_scale: wp.array(dtype=float),
@@ -30,14 +44,7 @@ def sum_fluid_energy(x: wp.array(dtype=wp.vec3), v: wp.array(dtype=wp.vec3), rho
     """totals += [kinetic ½ m v², potential m |g| (height above the floor), elastic s m e(ρ)] [J]. Height is
     along −g from `floor` (the domain's lowest point along it): the potential energy the water could release."""
     i = wp.tid()
-    vi = v[i]
-    g = wp.length(c.gravity)
-    height = float(0.0)
-    if g > 0.0:
-        height = -wp.dot(x[i], c.gravity) / g - floor
-    wp.atomic_add(totals, 0, wp.float64(0.5 * c.mass * wp.dot(vi, vi)))
-    wp.atomic_add(totals, 1, wp.float64(c.mass * g * height))
-    wp.atomic_add(totals, 2, wp.float64(pressure_scale[0] * c.mass) * elastic_energy_per_mass(rho[i], c))
+    add_particle_energy(x[i], v[i], rho[i], c, floor, pressure_scale[0], totals)
 
 
 @wp.kernel

@@ -118,7 +118,7 @@ def constrained_work(x_free: wp.vec3, v_free: wp.vec3, x_held: wp.vec3, v_held: 
 
 @wp.kernel
 def impose_inflow(start: wp.array(dtype=wp.vec3), ids: wp.array(dtype=wp.int32), zones: wp.array(dtype=BufferZone),
-                  margin: float, dt: float, gravity: wp.vec3, mass: float, inlet_of: wp.array(dtype=wp.int32),
+                  margin: float, dt: float, c: sk.Constants, inlet_of: wp.array(dtype=wp.int32),
                   x: wp.array(dtype=wp.vec3), v: wp.array(dtype=wp.vec3), work: wp.array(dtype=wp.float64),
                   held: wp.array(dtype=wp.int32)):
     """After the kick-drift. An inlet's own particle (one its layers let in) that began the step in its open zone
@@ -141,7 +141,7 @@ def impose_inflow(start: wp.array(dtype=wp.vec3), ids: wp.array(dtype=wp.int32),
             x_held = p + z.velocity * dt
             v[i] = z.velocity
             x[i] = x_held
-            wp.atomic_add(work, 0, constrained_work(x_free, v_free, x_held, z.velocity, gravity, mass))
+            wp.atomic_add(work, 0, constrained_work(x_free, v_free, x_held, z.velocity, c.gravity, c.mass))
         return
     for j in range(zones.shape[0]):
         z = zones[j]
@@ -150,7 +150,7 @@ def impose_inflow(start: wp.array(dtype=wp.vec3), ids: wp.array(dtype=wp.int32),
             v_held = v_free - wp.min(wp.dot(v_free, outward), 0.0) * outward
             v[i] = v_held
             x[i] = p
-            wp.atomic_add(work, 0, constrained_work(x_free, v_free, p, v_held, gravity, mass))
+            wp.atomic_add(work, 0, constrained_work(x_free, v_free, p, v_held, c.gravity, c.mass))
             wp.atomic_add(held, 0, 1)
             return
 
@@ -176,7 +176,7 @@ def compact_kept(keep: wp.array(dtype=wp.int32), slot: wp.array(dtype=wp.int32),
                  v_out: wp.array(dtype=wp.vec3), ids_out: wp.array(dtype=wp.int32), rho_out: wp.array(dtype=float),
                  removed: wp.array(dtype=wp.float64)):
     """The kept particles into slot[i] (an exclusive scan of keep: their order stays); the others' kinetic,
-    potential and elastic energy [J] into removed[0:3] (as energy_kernels.sum_fluid_energy counts them), the
+    potential and elastic energy [J] into removed[0:3] (energy_kernels.add_particle_energy, as the budget), the
     energy the sinks take out of the budget; the density carried when rho_out has entries (the continuity's: with
     the summation both states share one density array, recomputed each step)."""
     i = wp.tid()
@@ -188,11 +188,4 @@ def compact_kept(keep: wp.array(dtype=wp.int32), slot: wp.array(dtype=wp.int32),
         if rho_out.shape[0] > 0:
             rho_out[j] = rho[i]
         return
-    vi = v[i]
-    g = wp.length(c.gravity)
-    height = float(0.0)
-    if g > 0.0:
-        height = -wp.dot(x[i], c.gravity) / g - floor
-    wp.atomic_add(removed, 0, wp.float64(0.5 * c.mass * wp.dot(vi, vi)))
-    wp.atomic_add(removed, 1, wp.float64(c.mass * g * height))
-    wp.atomic_add(removed, 2, wp.float64(pressure_scale[0] * c.mass) * ek.elastic_energy_per_mass(rho[i], c))
+    ek.add_particle_energy(x[i], v[i], rho[i], c, floor, pressure_scale[0], removed)

@@ -168,8 +168,8 @@ class Solver:
                   outputs=[self.diffusion, dst.x, dst.v])
         if self.inlets is not None:
             wp.launch(ik.impose_inflow, dim=n, device=dev,
-                      inputs=[src.x, src.ids, self.inlets, 0.5 * m.params.spacing, dt, wp.vec3(*m.params.gravity),
-                              m.params.mass, self.inlet_of], outputs=[dst.x, dst.v, self.inlet_work, self.inlet_held])
+                      inputs=[src.x, src.ids, self.inlets, 0.5 * m.params.spacing, dt, c, self.inlet_of],
+                      outputs=[dst.x, dst.v, self.inlet_work, self.inlet_held])
         if self.collision == "swept":
             wp.launch(ck.collide, dim=n, device=dev, inputs=[src.x, dst.x, dst.v, dt, m.field],
                       outputs=[self.contacts])
@@ -204,7 +204,7 @@ class Solver:
         if pairs and use_graph and self.device.is_cuda:
             # a graph replays the arrays it was captured on, and an odd step leaves the state in others: with
             # linked lists the state's buffer flips every step, with the sort the two id arrays swap
-            key = (dt, id(self.fluid), id(self.fluid.ids), self.n, id(self.inlets))  # a graph's launches hold n
+            key = (dt, id(self.fluid), id(self.fluid.ids), self.n)  # a graph's launches hold n
             if key not in self._graphs:
                 self._graphs[key] = (self._capture(dt), self.listed)
             graph, listed = self._graphs[key]

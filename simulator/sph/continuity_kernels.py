@@ -33,7 +33,7 @@ import warp as wp
 
 from .cells import CellGrid
 from .sph_kernels import Constants, grad_w_spiky
-from .walks import WALL_REACH, Points, generated_kernel, points_of, stencil_walk
+from .walks import WALL_REACH, Points, generated_kernel, pass_walk, points_of
 
 
 @wp.struct
@@ -65,8 +65,8 @@ def wall_compression_pair(acc: RateSums, xi: wp.vec3, b: int, samples: Points, c
 def density_rate_kernel(method: str):
     """ρ' = ρ + (dρ/dt + δ-SPH's rate) dt, dρ_i/dt = m Σ_j (v_i − v_j) · ∇W_ij + m_b Σ_b v_i · ∇W_ib, the fluid's
     neighbours found by `method`; `diffusion` has one entry per particle, or none (δ = 0)."""
-    fluid_sum = stencil_walk(compression_pair, method)
-    wall_sum = stencil_walk(wall_compression_pair, "sorted", WALL_REACH)
+    fluid_sum = pass_walk(compression_pair, RateSums, method)
+    wall_sum = pass_walk(wall_compression_pair, RateSums, "sorted", WALL_REACH)
 
     @generated_kernel
     def compute_density_rate(x: wp.array(dtype=wp.vec3), v: wp.array(dtype=wp.vec3),

@@ -22,7 +22,7 @@ import functools
 import warp as wp
 
 from .cells import CellGrid
-from .walks import WALL_REACH, Points, generated_kernel, points_of, stencil_walk
+from .walks import WALL_REACH, Points, generated_kernel, pass_walk, points_of, stencil_walk
 
 
 @wp.struct
@@ -300,8 +300,8 @@ def acceleration_kernel(method: str):
 
     Why the step is here, not a kernel of its own: a and ∇C never leave the thread (12-24 B a particle less, and
     one launch and pass less a step)."""
-    fluid_sums = stencil_walk(fluid_force_pair, method)
-    wall_sums = stencil_walk(wall_push_pair, "sorted", WALL_REACH)
+    fluid_sums = pass_walk(fluid_force_pair, ForceSums, method)
+    wall_sums = pass_walk(wall_push_pair, WallSums, "sorted", WALL_REACH)
 
     @generated_kernel
     def compute_acceleration(x: wp.array(dtype=wp.vec3), v: wp.array(dtype=wp.vec3), rho: wp.array(dtype=float),

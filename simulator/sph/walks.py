@@ -33,6 +33,9 @@ from .cells import CELL_REACH, CellGrid, cell_index, cell_of, in_cells
 #: {"fast_math": True}; `cuda_max_registers`). Empty for runs; a benchmark sets it before the first kernel is made
 #: (each is made once, when first asked for), to measure what compiler options buy (step_breakdown.py).
 KERNEL_SETTINGS: dict = {}
+#: slots of `gathered_walk`'s per-thread list of neighbours within h (0: the passes walk directly); read when a
+#: kernel is first made, like KERNEL_SETTINGS (step_breakdown.py --gather-slots)
+GATHER_SLOTS = 0
 #: the wall samples' cells are h (reach 1), not h / 2: their cell table is 8× smaller (it was 4 B a fluid cell,
 #: 44 B a particle in dragon_box), for 2.5× the candidates a particle at a wall tests
 WALL_REACH = 1
@@ -166,3 +169,61 @@ def stencil_walk(pair, method: str, reach: int = CELL_REACH):
         return acc
 
     return walk
+
+
+@functools.cache
+def gathered_struct(acc_type, slots: int):
+    """The struct `gathered_walk` carries: the pair's own `acc` (sums), the indices of neighbours within h not yet
+    folded (slots) and how many (count)."""
+    slots_type = wp.types.vector(length=slots, dtype=wp.int32)
+    annotations = {"sums": acc_type, "slots": slots_type, "count": int}
+    return wp.struct(type(f"Gathered{acc_type.cls.__name__}{slots}", (), {"__annotations__": annotations}))
+
+
+@functools.cache
+def gathered_walk(pair, acc_type, method: str, reach: int = CELL_REACH, slots: int = 32):
+    """`stencil_walk(pair, ...)` in two phases: the walk only lists the points within h of x_i (`slots` at a time,
+    in the thread's local memory), then `pair` is folded over the list. Same pairs in the same order, so the same
+    sums to the bit.
+
+    Why: the 32 threads of a warp walk ~84 candidates each, ~30 of them within h, at different iterations; the
+    direct walk runs the pair's arithmetic whenever any thread of the warp has a neighbour there, so a warp pays for
+    the pair at nearly every candidate, not at a third of them. Listed first, the threads fold their ~30 each
+    side by side. `acc_type` is the struct `pair` carries (a Warp struct cannot be generic)."""
+    gathered_type = gathered_struct(acc_type, slots)
+
+    @wp.func
+    def fold(state: Any, xi: wp.vec3, points: Any, c: Any):
+        for k in range(state.count):
+            state.sums = wp.static(pair)(state.sums, xi, state.slots[k], points, c)
+        state.count = 0
+        return state
+
+    @wp.func
+    def listed(state: Any, xi: wp.vec3, j: int, points: Any, c: Any):
+        if wp.length(xi - points.x[j]) < c.h:  # as every pair tests it: beyond h a pair adds nothing
+            state.slots[state.count] = j
+            state.count += 1
+            if state.count == wp.static(slots):
+                state = fold(state, xi, points, c)
+        return state
+
+    walk = stencil_walk(listed, method, reach)
+
+    @wp.func
+    def gathered(acc: Any, xi: wp.vec3, points: Any, first: wp.array(dtype=wp.int32),
+                 second: wp.array(dtype=wp.int32), g: CellGrid, c: Any):
+        state = gathered_type()
+        state.sums = acc
+        state.count = 0
+        state = walk(state, xi, points, first, second, g, c)
+        return fold(state, xi, points, c).sums
+
+    return gathered
+
+
+def pass_walk(pair, acc_type, method: str, reach: int = CELL_REACH):
+    """The walk a pass folds `pair` with: `gathered_walk` when GATHER_SLOTS is set, else `stencil_walk`."""
+    if GATHER_SLOTS:
+        return gathered_walk(pair, acc_type, method, reach, GATHER_SLOTS)
+    return stencil_walk(pair, method, reach)

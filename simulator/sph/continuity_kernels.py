@@ -33,7 +33,7 @@ import warp as wp
 
 from .cells import CellGrid
 from .sph_kernels import Constants, grad_w_spiky
-from .walks import WALL_REACH, Points, generated_kernel, pass_walk, points_of
+from .walks import WALL_REACH, Points, generated_kernel, pass_walk, points_of, stencil_walk
 
 
 @wp.struct
@@ -66,7 +66,7 @@ def density_rate_kernel(method: str):
     """ρ' = ρ + (dρ/dt + δ-SPH's rate) dt, dρ_i/dt = m Σ_j (v_i − v_j) · ∇W_ij + m_b Σ_b v_i · ∇W_ib, the fluid's
     neighbours found by `method`; `diffusion` has one entry per particle, or none (δ = 0)."""
     fluid_sum = pass_walk(compression_pair, RateSums, method)
-    wall_sum = pass_walk(wall_compression_pair, RateSums, "sorted", WALL_REACH)
+    wall_sum = stencil_walk(wall_compression_pair, "sorted", WALL_REACH)
 
     @generated_kernel
     def compute_density_rate(x: wp.array(dtype=wp.vec3), v: wp.array(dtype=wp.vec3),

@@ -301,7 +301,7 @@ def acceleration_kernel(method: str):
     Why the step is here, not a kernel of its own: a and ∇C never leave the thread (12-24 B a particle less, and
     one launch and pass less a step)."""
     fluid_sums = pass_walk(fluid_force_pair, ForceSums, method)
-    wall_sums = pass_walk(wall_push_pair, WallSums, "sorted", WALL_REACH)
+    wall_sums = stencil_walk(wall_push_pair, "sorted", WALL_REACH)
 
     @generated_kernel
     def compute_acceleration(x: wp.array(dtype=wp.vec3), v: wp.array(dtype=wp.vec3), rho: wp.array(dtype=float),

@@ -6,7 +6,7 @@ Why: the device is scarce; a kernel's registers (occupancy) and stack frame (loc
 on the CPU whether a rewrite of a walk can pay before a device call measures it.
 
     python benchmarks/kernel_resources.py
-    python benchmarks/kernel_resources.py --gather-slots 32 --max-registers 64
+    python benchmarks/kernel_resources.py --fast-math --max-registers 64
 """
 
 from __future__ import annotations
@@ -74,15 +74,12 @@ def main():
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--arch", type=int, default=90)
     parser.add_argument("--method", default="sorted")
-    parser.add_argument("--gather-slots", type=int, default=None)
     parser.add_argument("--fast-math", action="store_true")
     parser.add_argument("--max-registers", type=int, default=None)
     parser.add_argument("--out", type=Path, default=None)
     args = parser.parse_args()
     from simulator.sph import walks
 
-    if args.gather_slots is not None:
-        walks.GATHER_SLOTS = args.gather_slots
     if args.fast_math:
         walks.KERNEL_SETTINGS["module_options"] = {"fast_math": True}
     if args.max_registers:

@@ -87,12 +87,7 @@ def main():
     parser.add_argument("--save", type=Path)
     parser.add_argument("--compare", type=Path, nargs=2)
     parser.add_argument("--time", action="store_true")
-    parser.add_argument("--gather-slots", type=int, default=None, help="walks.GATHER_SLOTS for the runs")
     args = parser.parse_args()
-    if args.gather_slots is not None:
-        from simulator.sph import walks
-
-        walks.GATHER_SLOTS = args.gather_slots
     if args.save:
         save(args.save)
     if args.compare:

@@ -92,8 +92,6 @@ def main():
     parser.add_argument("--smoothing-ratio", type=float, default=None, help="h over the spacing (default: the scene's, 2)")
     parser.add_argument("--fast-math", action="store_true", help="compile the neighbour kernels with fast math")
     parser.add_argument("--max-registers", type=int, default=None, help="cap the neighbour kernels' registers")
-    parser.add_argument("--gather-slots", type=int, default=None,
-                        help="list the neighbours within h first, this many at a time (walks.GATHER_SLOTS)")
     args = parser.parse_args()
     settings = {}
     if args.fast_math:
@@ -104,11 +102,6 @@ def main():
         from simulator.sph import walks
 
         walks.KERNEL_SETTINGS.update(settings)
-    if args.gather_slots is not None:
-        from simulator.sph import walks
-
-        walks.GATHER_SLOTS = args.gather_slots
-        settings["gather_slots"] = args.gather_slots
     wp.init()
     device = wp.get_device(args.device).alias
     rows = []

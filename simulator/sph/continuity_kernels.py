@@ -31,9 +31,10 @@ import functools
 
 import warp as wp
 
+from .approx import length_approx
 from .cells import CellGrid
 from .sph_kernels import Constants, grad_w_spiky
-from .walks import WALL_REACH, Points, generated_kernel, pass_walk, points_of, stencil_walk
+from .walks import WALL_REACH, Points, generated_kernel, points_of, stencil_walk
 
 
 @wp.struct
@@ -48,8 +49,9 @@ class RateSums:
 def compression_pair(acc: RateSums, xi: wp.vec3, j: int, fluid: Points, c: Constants) -> RateSums:
     """Adds (v_i − v_j) · ∇W_ij of fluid neighbour j (zero for j = i)."""
     d = xi - fluid.x[j]
-    if wp.length(d) < c.h:  # beyond h (as grad_w_spiky tests it) a pair adds zero: no velocity read
-        acc.total += wp.dot(acc.vi - fluid.v[j], grad_w_spiky(d, wp.length(d), c))
+    r = length_approx(d)
+    if r < c.h:  # beyond h (as grad_w_spiky tests it) a pair adds zero: no velocity read
+        acc.total += wp.dot(acc.vi - fluid.v[j], grad_w_spiky(d, r, c))
     return acc
 
 
@@ -57,7 +59,7 @@ def compression_pair(acc: RateSums, xi: wp.vec3, j: int, fluid: Points, c: Const
 def wall_compression_pair(acc: RateSums, xi: wp.vec3, b: int, samples: Points, c: Constants) -> RateSums:
     """Adds v_i · ∇W_ib of wall sample b (at rest)."""
     d = xi - samples.x[b]
-    acc.total += wp.dot(acc.vi, grad_w_spiky(d, wp.length(d), c))
+    acc.total += wp.dot(acc.vi, grad_w_spiky(d, length_approx(d), c))
     return acc
 
 
@@ -65,7 +67,7 @@ def wall_compression_pair(acc: RateSums, xi: wp.vec3, b: int, samples: Points, c
 def density_rate_kernel(method: str):
     """ρ' = ρ + (dρ/dt + δ-SPH's rate) dt, dρ_i/dt = m Σ_j (v_i − v_j) · ∇W_ij + m_b Σ_b v_i · ∇W_ib, the fluid's
     neighbours found by `method`; `diffusion` has one entry per particle, or none (δ = 0)."""
-    fluid_sum = pass_walk(compression_pair, RateSums, method)
+    fluid_sum = stencil_walk(compression_pair, method)
     wall_sum = stencil_walk(wall_compression_pair, "sorted", WALL_REACH)
 
     @generated_kernel

@@ -21,8 +21,9 @@ import functools
 
 import warp as wp
 
+from .approx import length_approx, sqrt_approx
 from .cells import CellGrid
-from .walks import WALL_REACH, Points, generated_kernel, pass_walk, points_of, stencil_walk
+from .walks import WALL_REACH, Points, generated_kernel, points_of, stencil_walk
 
 
 @wp.struct
@@ -75,7 +76,7 @@ def w_spiky(r2: float, c: Constants) -> float:
     """Spiky: 15 / (π h⁶) (h − r)³ for r < h; its gradient is `grad_w_spiky`."""
     if r2 >= c.h2:
         return 0.0
-    q = c.h - wp.sqrt(r2)
+    q = c.h - sqrt_approx(r2)
     return c.spiky / 3.0 * q * q * q
 
 
@@ -92,7 +93,7 @@ def grad_w_spiky(d: wp.vec3, r: float, c: Constants) -> wp.vec3:
     if r >= c.h or r <= 1.0e-12:
         return wp.vec3(0.0)
     q = c.h - r
-    return d * (-c.spiky * q * q / r)
+    return d * wp.div_approx(-c.spiky * q * q, r)
 
 
 @wp.func
@@ -115,8 +116,8 @@ def pressure_term(pi: float, rhoi: float, pj: float, rhoj: float, c: Constants) 
     """The factor of ∇W in the pressure force density on i: eq. 5's −(p_i + p_j) / (2 ρ_j), or the symmetric
     −ρ_i (p_i/ρ_i² + p_j/ρ_j²) (both give a_i = −∇p/ρ in the continuum)."""
     if c.muller == 1:
-        return -(pi + pj) / (2.0 * rhoj)
-    return -rhoi * (pi / (rhoi * rhoi) + pj / (rhoj * rhoj))
+        return wp.div_approx(-(pi + pj), 2.0 * rhoj)
+    return -rhoi * (wp.div_approx(pi, rhoi * rhoi) + wp.div_approx(pj, rhoj * rhoj))
 
 
 @wp.func
@@ -132,18 +133,18 @@ def pair_force(xi: wp.vec3, vi: wp.vec3, pi: float, rhoi: float, xj: wp.vec3, vj
     until it splashes. Monaghan's term (α ≈ 0.02–0.1 in weakly compressible SPH) removes that energy where
     particles approach and leaves separating and shearing pairs alone."""
     d = xi - xj
-    r = wp.length(d)
+    r = length_approx(d)
     pj = pressure_of(rhoj, c)
     grad = grad_w_spiky(d, r, c)
     diffusion = float(0.0)
     if c.diffusion > 0.0:  # the same pair's d, r and ∇W: δ-SPH costs its few flops, not a second pass
         diffusion = density_diffusion_pair(d, r, grad, rhoi, rhoj, c)
     f = grad * (pressure_term(pi, rhoi, pj, rhoj, c) * scale)
-    f += (vj - vi) * (c.viscosity * lap_w_viscosity(r, c) / rhoj)
+    f += (vj - vi) * wp.div_approx(c.viscosity * lap_w_viscosity(r, c), rhoj)
     approach = wp.dot(vi - vj, d)
     if approach < 0.0:
-        mu = c.av_h * approach / (r * r + 0.01 * c.av_h * c.av_h)
-        f += grad * (c.av_alpha_c0 * mu * rhoi / (0.5 * (rhoi + rhoj)))
+        mu = wp.div_approx(c.av_h * approach, r * r + 0.01 * c.av_h * c.av_h)
+        f += grad * wp.div_approx(c.av_alpha_c0 * mu * rhoi, 0.5 * (rhoi + rhoj))
     return f, diffusion, grad
 
 
@@ -153,7 +154,7 @@ def density_diffusion_pair(d: wp.vec3, r: float, grad: wp.vec3, rhoi: float, rho
     δ (h/2) c0 · 2 V (ρ_ij − ρ_H,ij) (x_ij · ∇W) / (r² + η²), V = m / ρ0, ρ_H,ij = (ρ0 / k) g · x_ij
     (continuity_kernels.py says why each; c.diffusion holds δ (h/2) c0 · 2 m / ρ0)."""
     jump = rhoi - rhoj - c.hydrostatic * wp.dot(c.gravity, d)
-    return c.diffusion * jump * wp.dot(d, grad) / (r * r + 0.01 * c.av_h * c.av_h)
+    return wp.div_approx(c.diffusion * jump * wp.dot(d, grad), r * r + 0.01 * c.av_h * c.av_h)
 
 
 @wp.func
@@ -194,14 +195,14 @@ def wall_pair_push(xi: wp.vec3, vi: wp.vec3, pi: float, rhoi: float, xb: wp.vec3
     their sum, so that the fluid's sum over samples scales each once, as it always has (same rounding); and ∇W_ib
     (particle shifting sums it)."""
     d = xi - xb
-    r = wp.length(d)
+    r = length_approx(d)
     grad = grad_w_spiky(d, r, c)
     pressure = grad * pressure_term(pi, rhoi, pressure_of(rhob, c), rhob, c)
     friction = wp.vec3(0.0)
     approach = wp.dot(vi, d)
     if approach < 0.0:
-        mu = c.av_h * approach / (r * r + 0.01 * c.av_h * c.av_h)
-        friction = grad * (c.av_wall_alpha_c0 * mu / (0.5 * (rhoi + rhob)))
+        mu = wp.div_approx(c.av_h * approach, r * r + 0.01 * c.av_h * c.av_h)
+        friction = grad * wp.div_approx(c.av_wall_alpha_c0 * mu, 0.5 * (rhoi + rhob))
     return pressure, friction, grad
 
 
@@ -225,7 +226,7 @@ class ForceSums:
 def fluid_force_pair(acc: ForceSums, xi: wp.vec3, j: int, fluid: Points, c: Constants) -> ForceSums:
     """`pair_force` of fluid neighbour j added to i's sums; particle shifting's two sums when it is on."""
     # beyond h a pair adds zeros: read nothing more (r < h as the kernels test it, so that no sum changes)
-    if j != acc.i and wp.length(xi - fluid.x[j]) < c.h:
+    if j != acc.i and length_approx(xi - fluid.x[j]) < c.h:
         f, diffusion_ij, grad = pair_force(xi, acc.vi, acc.pi, acc.rhoi, fluid.x[j], fluid.v[j], fluid.rho[j], c,
                                            acc.scale)
         acc.force += f
@@ -265,7 +266,7 @@ def wall_push_pair(acc: WallSums, xi: wp.vec3, b: int, samples: Points, c: Const
     until it balances: ~20% overpressure within 2h of a wall and a sinking free surface (benchmarks/validate.py).
     The artificial viscosity only takes energy out; it is the wall's friction (without it nothing slows a flow
     along a wall that the pressure keeps off the wall, and the dam break's surge front runs further ahead)."""
-    if wp.length(xi - samples.x[b]) < c.h:  # beyond h a pair adds zeros: read nothing more
+    if length_approx(xi - samples.x[b]) < c.h:  # beyond h a pair adds zeros: read nothing more
         p, f, grad = wall_pair_push(xi, acc.vi, acc.pi, acc.rhoi, samples.x[b], samples.rho[b], c)
         acc.pressure += p
         acc.viscous += f
@@ -300,7 +301,7 @@ def acceleration_kernel(method: str):
 
     Why the step is here, not a kernel of its own: a and ∇C never leave the thread (12-24 B a particle less, and
     one launch and pass less a step)."""
-    fluid_sums = pass_walk(fluid_force_pair, ForceSums, method)
+    fluid_sums = stencil_walk(fluid_force_pair, method)
     wall_sums = stencil_walk(wall_push_pair, "sorted", WALL_REACH)
 
     @generated_kernel

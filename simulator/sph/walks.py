@@ -33,9 +33,6 @@ from .cells import CELL_REACH, CellGrid, cell_index, cell_of, in_cells
 #: {"fast_math": True}; `cuda_max_registers`). Empty for runs; a benchmark sets it before the first kernel is made
 #: (each is made once, when first asked for), to measure what compiler options buy (step_breakdown.py).
 KERNEL_SETTINGS: dict = {}
-#: slots of `gathered_walk`'s per-thread list of neighbours within h (0: the passes walk directly); read when a
-#: kernel is first made, like KERNEL_SETTINGS (step_breakdown.py --gather-slots)
-GATHER_SLOTS = 0
 #: the wall samples' cells are h (reach 1), not h / 2: their cell table is 8× smaller (it was 4 B a fluid cell,
 #: 44 B a particle in dragon_box), for 2.5× the candidates a particle at a wall tests
 WALL_REACH = 1
@@ -170,78 +167,3 @@ def stencil_walk(pair, method: str, reach: int = CELL_REACH):
 
     return walk
 
-
-@wp.struct
-class Listing:
-    """What `gathered_walk`'s listing walk carries: the support radius h [m] and how many points within h it met."""
-
-    h: float
-    count: int
-
-
-@functools.cache
-def skipping_struct(acc_type):
-    """What `gathered_walk`'s overflow walk carries: the pair's sums, and the points within h seen so far."""
-    return wp.struct(type(f"Skipping{acc_type.cls.__name__}", (), {"__annotations__": {"sums": acc_type, "seen": int}}))
-
-
-@functools.cache
-def gathered_walk(pair, acc_type, method: str, reach: int = CELL_REACH, slots: int = 32):
-    """`stencil_walk(pair, ...)` in two phases: a walk that only lists the points within h of x_i (the first
-    `slots` of them, in a fixed array on the thread's stack), then `pair` folded over the list; the points within h
-    beyond the first `slots` by a second walk that skips the listed ones. Same pairs in the same order, so the same
-    sums to the bit.
-
-    Why: the 32 threads of a warp walk ~84 candidates each, ~30 of them within h, at different iterations; the
-    direct walk runs the pair's arithmetic whenever any thread of the warp has a neighbour there. Listed first,
-    the threads fold their ~30 each side by side. `acc_type` is the struct `pair` carries (a Warp struct cannot be
-    generic). The list is a fixed array handed to the listing walk in the place of the pair's constants: an array
-    is passed by reference, where a vector in the carried struct is copied at every candidate (159 registers and a
-    448 B stack frame for the acceleration pass against 68 and none; benchmarks/kernel_resources.py)."""
-    skipping_type = skipping_struct(acc_type)
-
-    @wp.func
-    def listed(listing: Listing, xi: wp.vec3, j: int, points: Any, found: Any):
-        if wp.length(xi - points.x[j]) < listing.h:  # as every pair tests it: beyond h a pair adds nothing
-            if listing.count < wp.static(slots):
-                found[listing.count] = j
-            listing.count += 1
-        return listing
-
-    @wp.func
-    def unlisted(state: Any, xi: wp.vec3, j: int, points: Any, c: Any):
-        if wp.length(xi - points.x[j]) < c.h:
-            if state.seen >= wp.static(slots):
-                state.sums = wp.static(pair)(state.sums, xi, j, points, c)
-            state.seen += 1
-        return state
-
-    list_walk = stencil_walk(listed, method, reach)
-    overflow_walk = stencil_walk(unlisted, method, reach)
-
-    @wp.func
-    def gathered(acc: Any, xi: wp.vec3, points: Any, first: wp.array(dtype=wp.int32),
-                 second: wp.array(dtype=wp.int32), g: CellGrid, c: Any):
-        found = wp.zeros(shape=(wp.static(slots),), dtype=wp.int32)
-        listing = Listing()
-        listing.h = c.h
-        listing.count = 0
-        listing = list_walk(listing, xi, points, first, second, g, found)
-        sums = acc
-        for k in range(wp.min(listing.count, wp.static(slots))):
-            sums = wp.static(pair)(sums, xi, found[k], points, c)
-        if listing.count > wp.static(slots):  # rare at h = 2 spacings (~30 within h)
-            state = skipping_type()
-            state.sums = sums
-            state.seen = 0
-            sums = overflow_walk(state, xi, points, first, second, g, c).sums
-        return sums
-
-    return gathered
-
-
-def pass_walk(pair, acc_type, method: str, reach: int = CELL_REACH):
-    """The walk a pass folds `pair` with: `gathered_walk` when GATHER_SLOTS is set, else `stencil_walk`."""
-    if GATHER_SLOTS:
-        return gathered_walk(pair, acc_type, method, reach, GATHER_SLOTS)
-    return stencil_walk(pair, method, reach)

@@ -33,6 +33,7 @@ import warp as wp
 
 from .approx import length_approx
 from .cells import CellGrid
+from .fetch import vec3_at
 from .sph_kernels import Constants, grad_w_spiky
 from .walks import WALL_REACH, Points, generated_kernel, points_of, stencil_walk
 
@@ -48,17 +49,17 @@ class RateSums:
 @wp.func
 def compression_pair(acc: RateSums, xi: wp.vec3, j: int, fluid: Points, c: Constants) -> RateSums:
     """Adds (v_i − v_j) · ∇W_ij of fluid neighbour j (zero for j = i)."""
-    d = xi - fluid.x[j]
+    d = xi - vec3_at(fluid.x, j)
     r = length_approx(d)
     if r < c.h:  # beyond h (as grad_w_spiky tests it) a pair adds zero: no velocity read
-        acc.total += wp.dot(acc.vi - fluid.v[j], grad_w_spiky(d, r, c))
+        acc.total += wp.dot(acc.vi - vec3_at(fluid.v, j), grad_w_spiky(d, r, c))
     return acc
 
 
 @wp.func
 def wall_compression_pair(acc: RateSums, xi: wp.vec3, b: int, samples: Points, c: Constants) -> RateSums:
     """Adds v_i · ∇W_ib of wall sample b (at rest)."""
-    d = xi - samples.x[b]
+    d = xi - vec3_at(samples.x, b)
     acc.total += wp.dot(acc.vi, grad_w_spiky(d, length_approx(d), c))
     return acc
 

@@ -23,6 +23,7 @@ import warp as wp
 
 from .approx import length_approx, sqrt_approx
 from .cells import CellGrid
+from .fetch import float_at, vec3_at
 from .walks import WALL_REACH, Points, generated_kernel, points_of, stencil_walk
 
 
@@ -162,7 +163,7 @@ def density_pair(total: float, xi: wp.vec3, j: int, points: Points, c: Constants
     """Adds W(|x_i − x_j|) (the density kernel): the fluid's sum for a particle or a wall sample, and the wall
     samples' for a particle (the neighbours a particle at a wall lacks: the paper has none, and without them wall
     particles are underdense, carry no pressure, and the fluid sinks into the wall)."""
-    return total + w_density(wp.length_sq(xi - points.x[j]), c)
+    return total + w_density(wp.length_sq(xi - vec3_at(points.x, j)), c)
 
 
 @functools.cache
@@ -226,14 +227,15 @@ class ForceSums:
 def fluid_force_pair(acc: ForceSums, xi: wp.vec3, j: int, fluid: Points, c: Constants) -> ForceSums:
     """`pair_force` of fluid neighbour j added to i's sums; particle shifting's two sums when it is on."""
     # beyond h a pair adds zeros: read nothing more (r < h as the kernels test it, so that no sum changes)
-    if j != acc.i and length_approx(xi - fluid.x[j]) < c.h:
-        f, diffusion_ij, grad = pair_force(xi, acc.vi, acc.pi, acc.rhoi, fluid.x[j], fluid.v[j], fluid.rho[j], c,
-                                           acc.scale)
+    xj = vec3_at(fluid.x, j)
+    if j != acc.i and length_approx(xi - xj) < c.h:
+        f, diffusion_ij, grad = pair_force(xi, acc.vi, acc.pi, acc.rhoi, xj, vec3_at(fluid.v, j),
+                                           float_at(fluid.rho, j), c, acc.scale)
         acc.force += f
         acc.diffused += diffusion_ij
         if c.shifting > 0.0:
             acc.crowding += grad
-            acc.divergence -= wp.dot(xi - fluid.x[j], grad)
+            acc.divergence -= wp.dot(xi - xj, grad)
     return acc
 
 
@@ -266,13 +268,14 @@ def wall_push_pair(acc: WallSums, xi: wp.vec3, b: int, samples: Points, c: Const
     until it balances: ~20% overpressure within 2h of a wall and a sinking free surface (benchmarks/validate.py).
     The artificial viscosity only takes energy out; it is the wall's friction (without it nothing slows a flow
     along a wall that the pressure keeps off the wall, and the dam break's surge front runs further ahead)."""
-    if length_approx(xi - samples.x[b]) < c.h:  # beyond h a pair adds zeros: read nothing more
-        p, f, grad = wall_pair_push(xi, acc.vi, acc.pi, acc.rhoi, samples.x[b], samples.rho[b], c)
+    xb = vec3_at(samples.x, b)
+    if length_approx(xi - xb) < c.h:  # beyond h a pair adds zeros: read nothing more
+        p, f, grad = wall_pair_push(xi, acc.vi, acc.pi, acc.rhoi, xb, float_at(samples.rho, b), c)
         acc.pressure += p
         acc.viscous += f
         if c.shifting > 0.0:
             acc.crowding += grad
-            acc.divergence -= wp.dot(xi - samples.x[b], grad)
+            acc.divergence -= wp.dot(xi - xb, grad)
     return acc
 
 

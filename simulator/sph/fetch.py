@@ -1,0 +1,24 @@
+"""A neighbour's values read straight from a contiguous array: `vec3_at(a, j)` and `float_at(a, j)` are a[j]
+without Warp's general indexing.
+
+Why: the pair passes are bound by their instruction issue, not by memory (benchmarks/README.md, Nsight Compute on
+an H100: the integer pipe is the busiest), and each candidate reads a neighbour's position and then its velocity
+and density. Warp's a[j] first maps a negative j to j + len(a) (Python's convention) and then multiplies j by the
+array's stride in 64 bits: about eight integer instructions an access where a contiguous array needs one. Every
+array these read is a 1-D array the solver allocated (contiguous, stride = the element's size) and every j comes
+from a cell range, so neither step is needed. The same load on the CPU: results are unchanged to the bit.
+"""
+
+import warp as wp
+
+
+@wp.func_native("return ((const wp::vec3*)a.data)[j];")
+def vec3_at(a: wp.array(dtype=wp.vec3), j: int) -> wp.vec3:
+    """a[j] of a contiguous array, 0 ≤ j < len(a)."""
+    ...
+
+
+@wp.func_native("return ((const float*)a.data)[j];")
+def float_at(a: wp.array(dtype=float), j: int) -> float:
+    """a[j] of a contiguous array, 0 ≤ j < len(a)."""
+    ...

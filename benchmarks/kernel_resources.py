@@ -7,6 +7,7 @@ on the CPU whether a rewrite of a walk can pay before a device call measures it.
 
     python benchmarks/kernel_resources.py
     python benchmarks/kernel_resources.py --fast-math --max-registers 64
+    python benchmarks/kernel_resources.py --lanes 4
 """
 
 from __future__ import annotations
@@ -76,6 +77,7 @@ def main():
     parser.add_argument("--method", default="sorted")
     parser.add_argument("--fast-math", action="store_true")
     parser.add_argument("--max-registers", type=int, default=None)
+    parser.add_argument("--lanes", type=int, default=1, help="threads a particle (simulator/sph/lanes.py)")
     parser.add_argument("--out", type=Path, default=None)
     args = parser.parse_args()
     from simulator.sph import walks
@@ -87,9 +89,9 @@ def main():
     wp.init()
     from simulator.sph import continuity_kernels, sph_kernels, wall_kernels
 
-    kernels = {"acceleration": sph_kernels.acceleration_kernel(args.method),
-               "density_rate": continuity_kernels.density_rate_kernel(args.method),
-               "wall_density": wall_kernels.wall_density_kernel(args.method)}
+    kernels = {"acceleration": sph_kernels.acceleration_kernel(args.method, args.lanes),
+               "density_rate": continuity_kernels.density_rate_kernel(args.method, args.lanes),
+               "wall_density": wall_kernels.wall_density_kernel(args.method, args.lanes)}
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         for name, kernel in kernels.items():

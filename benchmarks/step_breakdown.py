@@ -92,7 +92,13 @@ def main():
     parser.add_argument("--smoothing-ratio", type=float, default=None, help="h over the spacing (default: the scene's, 2)")
     parser.add_argument("--fast-math", action="store_true", help="compile the neighbour kernels with fast math")
     parser.add_argument("--max-registers", type=int, default=None, help="cap the neighbour kernels' registers")
+    parser.add_argument("--lanes", type=int, default=None,
+                        help="threads a particle in the neighbour passes (simulator/sph/lanes.py; default: its choice)")
     args = parser.parse_args()
+    if args.lanes is not None:  # trees before lanes.py have no such setting
+        from simulator.sph import lanes
+
+        lanes.LANES = args.lanes
     settings = {}
     if args.fast_math:
         settings["module_options"] = {"fast_math": True}
@@ -124,7 +130,7 @@ def main():
               "date": time.strftime("%Y-%m-%d"), "command": "python benchmarks/step_breakdown.py " + " ".join(
                   f"--{k.replace('_', '-')}" + ("" if v is True else f" {v}") for k, v in vars(args).items()
                   if v not in (None, False) and k != "out"),
-              "kernel_settings": settings,
+              "kernel_settings": settings, "lanes": args.lanes,
               "rows": rows}
     out = args.out or ROOT / f"benchmarks/results/step-breakdown-{device.split(':')[0]}.json"
     out.write_text(json.dumps(report, indent=2) + "\n")

@@ -184,6 +184,60 @@ def test_neighbor_walks_find_every_point_within_h(method, reach):
         assert np.all(np.diff(cells) >= 0), "the sorted state must be ordered by cell"
 
 
+def lane_list_kernel(method, reach, lanes):
+    walk = walks.lane_walk(list_pair, method, reach, lanes)
+
+    @wp.kernel
+    def list_by_lane(queries: wp.array(dtype=wp.vec3), x: wp.array(dtype=wp.vec3),
+                     first: wp.array(dtype=wp.int32), second: wp.array(dtype=wp.int32), g: CellGrid, h: float,
+                     out: wp.array2d(dtype=wp.int32), visited: wp.array2d(dtype=wp.int32),
+                     count: wp.array(dtype=wp.int32)):
+        t = wp.tid()  # lane t % lanes of query t // lanes, as the kernels deal them (lanes.py)
+        q = t // lanes
+        points = Listing()
+        points.x = x
+        points.out = out
+        points.visited = visited
+        acc = Query()
+        acc.q = t
+        count[t] = walk(acc, queries[q], points, first, second, g, h, t - q * lanes).count
+
+    return list_by_lane
+
+
+@pytest.mark.parametrize("method, reach, lanes", [("sorted", 2, 2), ("sorted", 2, 4), ("linked", 2, 8),
+                                                  ("sorted", walks.WALL_REACH, 4)])
+def test_lanes_share_the_stencil_without_gap_or_overlap(method, reach, lanes):
+    """A particle's lanes (walks.lane_walk, several threads a particle on CUDA) between them find every point
+    within h once: each lane walked alone here (the CPU has no warp shuffles; lanes.lane_sum adds on the GPU)."""
+    rng = np.random.default_rng(3)
+    n, h = 800, 0.1
+    upper = np.array([0.6, 0.5, 0.4])
+    pts = rng.random((n, 3)) * upper
+    grid = make_cell_grid(np.zeros(3), upper, h, reach)
+    structure = make_neighbors(method, grid, n, "cpu")
+    x = wp.array(pts.astype(np.float32), dtype=wp.vec3, device="cpu")
+    v, ids = wp.zeros(n, dtype=wp.vec3, device="cpu"), wp.array(np.arange(n, dtype=np.int32), device="cpu")
+    x2, v2, ids2 = wp.empty_like(x), wp.empty_like(v), wp.empty_like(ids)
+    xs = x2 if structure.build(x, v, ids, x2, v2, ids2) else x
+    p = xs.numpy()
+    out = wp.full((n * lanes, 200), -1, dtype=wp.int32, device="cpu")
+    visited = wp.full((n * lanes, 400), -1, dtype=wp.int32, device="cpu")
+    count = wp.zeros(n * lanes, dtype=wp.int32, device="cpu")
+    wp.launch(lane_list_kernel(method, reach, lanes), dim=n * lanes, device="cpu",
+              inputs=[xs, xs, *structure.arrays(), grid, h], outputs=[out, visited, count])
+    found = out.numpy().reshape(n, lanes, -1)
+    dist = np.linalg.norm(p[:, None, :].astype(np.float64) - p[None, :, :], axis=-1)
+    busy = 0
+    for i in range(n):
+        by_lane = [set(row[row >= 0].tolist()) for row in found[i]]
+        expected = set(np.nonzero(dist[i] < h)[0].tolist())
+        assert set().union(*by_lane) == expected, f"point {i}: the lanes missed {expected - set().union(*by_lane)}"
+        assert sum(len(s) for s in by_lane) == len(expected), f"point {i}: a neighbour found by two lanes"
+        busy += sum(1 for s in by_lane if s)
+    assert busy > n * min(lanes, 4) // 2, f"only {busy} lane walks of {n * lanes} found anything: lanes idle"
+
+
 def _cell(p, grid):
     dims = np.array([grid.dims[0], grid.dims[1], grid.dims[2]])
     c = np.clip(np.floor((p - np.array(grid.origin)) * grid.inv_size).astype(int), 0, dims - 1)

@@ -32,10 +32,11 @@ import functools
 import warp as wp
 
 from .approx import length_approx
-from .cells import CellGrid
+from .cells import CELL_REACH, CellGrid
 from .fetch import vec3_at
+from .lanes import lane_sum
 from .sph_kernels import Constants, grad_w_spiky
-from .walks import WALL_REACH, Points, generated_kernel, points_of, stencil_walk
+from .walks import WALL_REACH, Points, generated_kernel, lane_walk, points_of
 
 
 @wp.struct
@@ -65,11 +66,11 @@ def wall_compression_pair(acc: RateSums, xi: wp.vec3, b: int, samples: Points, c
 
 
 @functools.cache
-def density_rate_kernel(method: str):
+def density_rate_kernel(method: str, lanes: int = 1):
     """ρ' = ρ + (dρ/dt + δ-SPH's rate) dt, dρ_i/dt = m Σ_j (v_i − v_j) · ∇W_ij + m_b Σ_b v_i · ∇W_ib, the fluid's
     neighbours found by `method`; `diffusion` has one entry per particle, or none (δ = 0)."""
-    fluid_sum = stencil_walk(compression_pair, method)
-    wall_sum = stencil_walk(wall_compression_pair, "sorted", WALL_REACH)
+    fluid_sum = lane_walk(compression_pair, method, CELL_REACH, lanes)
+    wall_sum = lane_walk(wall_compression_pair, "sorted", WALL_REACH, lanes)
 
     @generated_kernel
     def compute_density_rate(x: wp.array(dtype=wp.vec3), v: wp.array(dtype=wp.vec3),
@@ -78,17 +79,23 @@ def density_rate_kernel(method: str):
                              wall_start: wp.array(dtype=wp.int32), wall_grid: CellGrid,
                              rho: wp.array(dtype=float), diffusion: wp.array(dtype=float), dt: float,
                              rho_new: wp.array(dtype=float)):
-        i = wp.tid()
+        t = wp.tid()
+        i = t // wp.static(lanes)
+        lane = t - i * wp.static(lanes)  # sph_kernels.acceleration_kernel's lanes
         xi = x[i]
         fluid = points_of(x, v)
         samples = points_of(wall_x)
         own = RateSums()
         own.vi = v[i]
         own.total = 0.0
-        fluid_rate = fluid_sum(own, xi, fluid, first, second, g, c).total
+        fluid_rate = fluid_sum(own, xi, fluid, first, second, g, c, lane).total
         own.total = 0.0
-        wall_rate = wall_sum(own, xi, samples, wall_start, wall_start, wall_grid, c).total
+        wall_rate = wall_sum(own, xi, samples, wall_start, wall_start, wall_grid, c, lane).total
         rate = c.mass * fluid_rate + c.boundary_mass * wall_rate
+        if wp.static(lanes > 1):
+            rate = lane_sum(rate, wp.static(lanes))
+            if lane != 0:
+                return
         if diffusion.shape[0] > 0:
             rho_new[i] = rho[i] + (rate + diffusion[i]) * dt
         else:

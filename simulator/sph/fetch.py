@@ -22,3 +22,9 @@ def vec3_at(a: wp.array(dtype=wp.vec3), j: int) -> wp.vec3:
 def float_at(a: wp.array(dtype=float), j: int) -> float:
     """a[j] of a contiguous array, 0 ≤ j < len(a)."""
     ...
+
+
+@wp.func_native("return ((const int*)a.data)[j];")
+def int_at(a: wp.array(dtype=wp.int32), j: int) -> int:
+    """a[j] of a contiguous array, 0 ≤ j < len(a): a cell's range or list head, a list's next point."""
+    ...

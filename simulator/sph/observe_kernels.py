@@ -16,6 +16,7 @@ import functools
 
 import warp as wp
 
+from .approx import length_approx
 from .cells import CELL_REACH, CellGrid, cell_of, in_cells
 from .sph_kernels import Constants, pressure_of, w_density, wall_pair_push
 from .walks import Points, column_walk, generated_kernel, points_of, stencil_walk
@@ -183,7 +184,8 @@ def find_levels(sums: wp.array(dtype=wp.vec3), starts: wp.array(dtype=wp.vec3), 
 def wall_push_on(xj: wp.vec3, vj: wp.vec3, rhoj: float, xb: wp.vec3, rhob: float, c: Constants,
                  scale: float) -> wp.vec3:
     """The acceleration wall sample b gives fluid particle j in the step (sph_kernels.wall_pair_push)."""
-    p, f, _ = wall_pair_push(xj, vj, pressure_of(rhoj, c), rhoj, xb, rhob, c)
+    d = xj - xb
+    p, f, _ = wall_pair_push(d, length_approx(d), vj, pressure_of(rhoj, c), rhoj, rhob, c)
     return p * (c.boundary_mass * scale / rhoj) + f * c.boundary_mass
 
 

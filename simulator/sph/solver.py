@@ -15,6 +15,7 @@ from . import energy_kernels as ek
 from . import inflow_kernels as ik
 from . import sph_kernels as sk
 from .gradient import GradientCalibration
+from .lanes import lanes_for
 from .model import Model, State
 from .neighbors import make_neighbors
 from .params import SimParams, box_corners
@@ -163,7 +164,8 @@ class Solver:
         if self.observers is not None:  # the state this step starts from, its lists and densities fresh
             self.observers.sample(src.x, src.v, src.rho, self.neighbors, self.gradient.scale)
         lists = self.neighbors.arrays()
-        wp.launch(sk.acceleration_kernel(self.neighbors.name), dim=n, device=dev,
+        lanes = lanes_for(n, dev)
+        wp.launch(sk.acceleration_kernel(self.neighbors.name, lanes), dim=n * lanes, device=dev,
                   inputs=[src.x, src.v, src.rho, *lists, g, c, *wall.with_density(), self.gradient.scale, dt],
                   outputs=[self.diffusion, dst.x, dst.v])
         if self.inlets is not None:
@@ -177,7 +179,7 @@ class Solver:
             wp.launch(ck.point_sample_collide, dim=n, device=dev, inputs=[dst.x, src.x, dst.v, m.field],
                       outputs=[self.contacts])
         if self.continuity:  # with the velocities after the kick (continuity_kernels.py says why)
-            wp.launch(dk.density_rate_kernel(self.neighbors.name), dim=n, device=dev,
+            wp.launch(dk.density_rate_kernel(self.neighbors.name, lanes), dim=n * lanes, device=dev,
                       inputs=[src.x, dst.v, *lists, g, c, *wall.ranges(), src.rho, self.diffusion, dt],
                       outputs=[dst.rho])
         if self.observers is not None:

@@ -22,9 +22,17 @@ import functools
 import warp as wp
 
 from .approx import length_approx, sqrt_approx
-from .cells import CellGrid
+from .cells import CELL_REACH, CellGrid
 from .fetch import float_at, vec3_at
-from .walks import WALL_REACH, Points, generated_kernel, points_of, stencil_walk
+from .lanes import lane_sum, lane_sum_vec3
+from .walks import (
+    WALL_REACH,
+    Points,
+    generated_kernel,
+    lane_walk,
+    points_of,
+    stencil_walk,
+)
 
 
 @wp.struct
@@ -122,9 +130,10 @@ def pressure_term(pi: float, rhoi: float, pj: float, rhoj: float, c: Constants) 
 
 
 @wp.func
-def pair_force(xi: wp.vec3, vi: wp.vec3, pi: float, rhoi: float, xj: wp.vec3, vj: wp.vec3, rhoj: float,
+def pair_force(d: wp.vec3, r: float, vi: wp.vec3, pi: float, rhoi: float, vj: wp.vec3, rhoj: float,
                c: Constants, scale: float):
-    """Force density on i from j, without the common factor m, δ-SPH's density rate on i from j
+    """Force density on i from j (d = x_i − x_j, r = `length_approx(d)`: the caller's test r < h took both, and
+    the GPU does not merge two inline-assembly square roots of the same d), without the common factor m, δ-SPH's density rate on i from j
     (`density_diffusion_pair`, 0 when c.diffusion = 0) and ∇W_ij (particle shifting sums it): pressure (eq. 5,
     times the gradient correction `scale`), viscosity (eq. 6), and Monaghan's artificial viscosity on approaching
     pairs.
@@ -133,8 +142,6 @@ def pair_force(xi: wp.vec3, vi: wp.vec3, pi: float, rhoi: float, xj: wp.vec3, vj
     from poly6, so the scheme does not conserve energy; with water's viscosity alone a tank at rest heats up
     until it splashes. Monaghan's term (α ≈ 0.02–0.1 in weakly compressible SPH) removes that energy where
     particles approach and leaves separating and shearing pairs alone."""
-    d = xi - xj
-    r = length_approx(d)
     pj = pressure_of(rhoj, c)
     grad = grad_w_spiky(d, r, c)
     diffusion = float(0.0)
@@ -188,15 +195,13 @@ def density_kernel(method: str):
 
 
 @wp.func
-def wall_pair_push(xi: wp.vec3, vi: wp.vec3, pi: float, rhoi: float, xb: wp.vec3, rhob: float, c: Constants):
-    """The push of the wall sample b at rest on fluid particle i, as two terms of its acceleration
+def wall_pair_push(d: wp.vec3, r: float, vi: wp.vec3, pi: float, rhoi: float, rhob: float, c: Constants):
+    """The push of the wall sample b at rest on fluid particle i (d = x_i − x_b, r = `length_approx(d)`), as two terms of its acceleration
     a_ib = pressure · m_b scale / ρ_i + friction · m_b [m/s²]: the pressure term ∇W (−ρ_i (p_i/ρ_i² + p_b/ρ_b²))
     and Monaghan's artificial viscosity against a neighbour at rest. Written once for both sides: the fluid's
     acceleration (`wall_push_pair`) and the force of the fluid on the wall (observe_kernels.py). Two terms, not
     their sum, so that the fluid's sum over samples scales each once, as it always has (same rounding); and ∇W_ib
     (particle shifting sums it)."""
-    d = xi - xb
-    r = length_approx(d)
     grad = grad_w_spiky(d, r, c)
     pressure = grad * pressure_term(pi, rhoi, pressure_of(rhob, c), rhob, c)
     friction = wp.vec3(0.0)
@@ -227,15 +232,16 @@ class ForceSums:
 def fluid_force_pair(acc: ForceSums, xi: wp.vec3, j: int, fluid: Points, c: Constants) -> ForceSums:
     """`pair_force` of fluid neighbour j added to i's sums; particle shifting's two sums when it is on."""
     # beyond h a pair adds zeros: read nothing more (r < h as the kernels test it, so that no sum changes)
-    xj = vec3_at(fluid.x, j)
-    if j != acc.i and length_approx(xi - xj) < c.h:
-        f, diffusion_ij, grad = pair_force(xi, acc.vi, acc.pi, acc.rhoi, xj, vec3_at(fluid.v, j),
+    d = xi - vec3_at(fluid.x, j)
+    r = length_approx(d)
+    if j != acc.i and r < c.h:
+        f, diffusion_ij, grad = pair_force(d, r, acc.vi, acc.pi, acc.rhoi, vec3_at(fluid.v, j),
                                            float_at(fluid.rho, j), c, acc.scale)
         acc.force += f
         acc.diffused += diffusion_ij
         if c.shifting > 0.0:
             acc.crowding += grad
-            acc.divergence -= wp.dot(xi - xj, grad)
+            acc.divergence -= wp.dot(d, grad)
     return acc
 
 
@@ -268,14 +274,15 @@ def wall_push_pair(acc: WallSums, xi: wp.vec3, b: int, samples: Points, c: Const
     until it balances: ~20% overpressure within 2h of a wall and a sinking free surface (benchmarks/validate.py).
     The artificial viscosity only takes energy out; it is the wall's friction (without it nothing slows a flow
     along a wall that the pressure keeps off the wall, and the dam break's surge front runs further ahead)."""
-    xb = vec3_at(samples.x, b)
-    if length_approx(xi - xb) < c.h:  # beyond h a pair adds zeros: read nothing more
-        p, f, grad = wall_pair_push(xi, acc.vi, acc.pi, acc.rhoi, xb, float_at(samples.rho, b), c)
+    d = xi - vec3_at(samples.x, b)
+    r = length_approx(d)
+    if r < c.h:  # beyond h a pair adds zeros: read nothing more
+        p, f, grad = wall_pair_push(d, r, acc.vi, acc.pi, acc.rhoi, float_at(samples.rho, b), c)
         acc.pressure += p
         acc.viscous += f
         if c.shifting > 0.0:
             acc.crowding += grad
-            acc.divergence -= wp.dot(xi - xb, grad)
+            acc.divergence -= wp.dot(d, grad)
     return acc
 
 
@@ -294,7 +301,7 @@ def shift_direction(crowding: wp.vec3, divergence: float, wall_crowding: wp.vec3
 
 
 @functools.cache
-def acceleration_kernel(method: str):
+def acceleration_kernel(method: str, lanes: int = 1):
     """Eq. 2 with the sign note: a = g + (F_pressure + F_viscosity) / ρ + the walls' push, and the step it makes:
     symplectic Euler, v' = v + a dt, x' = x + v' dt (the collision corrects both next); with particle shifting on
     (c.shifting > 0) x' also moves by −A (h/2) |v'| dt ∇C (`shift_direction`; Lind et al. 2012, DualSPHysics'
@@ -303,9 +310,10 @@ def acceleration_kernel(method: str):
     fluid's neighbours found by `method`, the wall samples by their cells.
 
     Why the step is here, not a kernel of its own: a and ∇C never leave the thread (12-24 B a particle less, and
-    one launch and pass less a step)."""
-    fluid_sums = stencil_walk(fluid_force_pair, method)
-    wall_sums = stencil_walk(wall_push_pair, "sorted", WALL_REACH)
+    one launch and pass less a step). With `lanes` > 1 (lanes.py) that many threads share a particle: launched
+    over n × lanes threads, each walks its share of the columns, and the particle's first lane writes."""
+    fluid_sums = lane_walk(fluid_force_pair, method, CELL_REACH, lanes)
+    wall_sums = lane_walk(wall_push_pair, "sorted", WALL_REACH, lanes)
 
     @generated_kernel
     def compute_acceleration(x: wp.array(dtype=wp.vec3), v: wp.array(dtype=wp.vec3), rho: wp.array(dtype=float),
@@ -314,7 +322,9 @@ def acceleration_kernel(method: str):
                              wall_start: wp.array(dtype=wp.int32), wall_grid: CellGrid,
                              pressure_scale: wp.array(dtype=float), dt: float, diffusion: wp.array(dtype=float),
                              x_new: wp.array(dtype=wp.vec3), v_new: wp.array(dtype=wp.vec3)):
-        i = wp.tid()
+        t = wp.tid()
+        i = t // wp.static(lanes)
+        lane = t - i * wp.static(lanes)
         xi = x[i]
         fluid = points_of(x, v, rho)
         own = ForceSums()
@@ -323,13 +333,25 @@ def acceleration_kernel(method: str):
         own.pi = pressure_of(rho[i], c)
         own.rhoi = rho[i]
         own.scale = pressure_scale[0]  # the gradient correction, measured on the device (gradient_kernels.py)
-        own = fluid_sums(own, xi, fluid, first, second, g, c)
+        own = fluid_sums(own, xi, fluid, first, second, g, c, lane)
         samples = points_of(wall_x, wall_rho)
         wall = WallSums()
         wall.vi = own.vi
         wall.pi = own.pi
         wall.rhoi = own.rhoi
-        wall = wall_sums(wall, xi, samples, wall_start, wall_start, wall_grid, c)
+        wall = wall_sums(wall, xi, samples, wall_start, wall_start, wall_grid, c, lane)
+        if wp.static(lanes > 1):  # every lane gets the particle's sums; the first writes
+            own.force = lane_sum_vec3(own.force, wp.static(lanes))
+            own.diffused = lane_sum(own.diffused, wp.static(lanes))
+            wall.pressure = lane_sum_vec3(wall.pressure, wp.static(lanes))
+            wall.viscous = lane_sum_vec3(wall.viscous, wp.static(lanes))
+            if c.shifting > 0.0:
+                own.crowding = lane_sum_vec3(own.crowding, wp.static(lanes))
+                own.divergence = lane_sum(own.divergence, wp.static(lanes))
+                wall.crowding = lane_sum_vec3(wall.crowding, wp.static(lanes))
+                wall.divergence = lane_sum(wall.divergence, wp.static(lanes))
+            if lane != 0:
+                return
         wall_volume = c.boundary_mass / c.rest_density
         wall_a = wall.pressure * (c.boundary_mass * own.scale / own.rhoi) + wall.viscous * c.boundary_mass
         a = c.gravity + own.force * (c.mass / own.rhoi) + wall_a

@@ -27,7 +27,9 @@ from typing import Any
 import warp as wp
 
 from ..config.numerics import NEIGHBORS as METHODS
+from .approx import sqrt_approx
 from .cells import CELL_REACH, CellGrid, cell_index, cell_of, in_cells
+from .fetch import int_at
 
 #: what every generated kernel is compiled with beyond the defaults: wp.kernel's keywords (`module_options`, e.g.
 #: {"fast_math": True}; `cuda_max_registers`). Empty for runs; a benchmark sets it before the first kernel is made
@@ -129,20 +131,21 @@ def column_walk(pair, method: str, reach: int = CELL_REACH):
             gy = gap_in_cells(q[1], cy, ci[1])
             left = wp.static(reach_squared) - gx * gx - gy * gy
             if left > 0.0:
-                half = wp.sqrt(left)  # the ball's half-height over this column, in cells
+                half = sqrt_approx(left)  # the ball's half-height over this column, in cells (REACH_MARGIN's 1e-4
+                # covers the approximation's 1e-7)
                 low = wp.max(wp.max(int(wp.floor(q[2] - half)), ci[2] - wp.static(reach)), 0)
                 high = wp.min(wp.min(int(wp.floor(q[2] + half)), ci[2] + wp.static(reach)), g.dims[2] - 1)
                 # a point beyond the grid (a wall sample in the pad) may reach no cell of the column: low > high
                 if wp.static(linked):  # first: each cell's list head, second: each point's next in its cell
                     for z in range(low, high + 1):
-                        j = first[cell_index(wp.vec3i(cx, cy, z), g)]
+                        j = int_at(first, cell_index(wp.vec3i(cx, cy, z), g))
                         while j >= 0:
                             acc = wp.static(pair)(acc, xi, j, points, c)
-                            j = second[j]
+                            j = int_at(second, j)
                 else:  # first: each cell's first point, the next cell's its end; cells along z adjacent
                     if low <= high:
-                        for j in range(first[cell_index(wp.vec3i(cx, cy, low), g)],
-                                       first[cell_index(wp.vec3i(cx, cy, high), g) + 1]):
+                        for j in range(int_at(first, cell_index(wp.vec3i(cx, cy, low), g)),
+                                       int_at(first, cell_index(wp.vec3i(cx, cy, high), g) + 1)):
                             acc = wp.static(pair)(acc, xi, j, points, c)
         return acc
 
@@ -150,20 +153,47 @@ def column_walk(pair, method: str, reach: int = CELL_REACH):
 
 
 @functools.cache
-def stencil_walk(pair, method: str, reach: int = CELL_REACH):
-    """wp.func (acc, xi, points, first, second, g, c) -> acc: `pair` folded over every point within h of x_i
-    (`column_walk`), column by column (x, then y, then along z), on cells of h / reach (g's)."""
+def lane_walk(pair, method: str, reach: int = CELL_REACH, lanes: int = 1):
+    """wp.func (acc, xi, points, first, second, g, c, lane) -> acc: `pair` folded over the points within h of x_i
+    in the stencil's columns k (x, then y) with k % lanes == lane; `lanes` threads share a particle's walk and
+    `lane_sum` adds their sums (a kernel's thread t is lane t % lanes of particle t // lanes). One lane: every
+    column, in the order `stencil_walk` has always taken them.
+
+    Why: at 65,536 particles the GPU holds twice the warps the particles fill (132 SMs × 32 resident warps
+    against 2,048), and each thread walks its 84 candidates one dependent load after another. Measured (H100,
+    benchmarks/README.md): two lanes take 6% off the step at 65,536 particles and cost 14% at 257,550; four
+    and eight cost more everywhere (lanes.py chooses)."""
     column = column_walk(pair, method, reach)
+    side = 2 * reach + 1
 
     @wp.func
     def walk(acc: Any, xi: wp.vec3, points: Any, first: wp.array(dtype=wp.int32), second: wp.array(dtype=wp.int32),
-             g: CellGrid, c: Any):
+             g: CellGrid, c: Any, lane: int):
         q = in_cells(xi, g)
         ci = cell_of(xi, g)
-        for dx in range(-wp.static(reach), wp.static(reach) + 1):
-            for dy in range(-wp.static(reach), wp.static(reach) + 1):
+        if wp.static(lanes == 1):
+            for dx in range(-wp.static(reach), wp.static(reach) + 1):
+                for dy in range(-wp.static(reach), wp.static(reach) + 1):
+                    acc = column(acc, xi, q, ci, ci[0] + dx, ci[1] + dy, points, first, second, g, c)
+        else:
+            for k in range(lane, wp.static(side * side), wp.static(lanes)):
+                dx = k // wp.static(side) - wp.static(reach)
+                dy = k - (k // wp.static(side)) * wp.static(side) - wp.static(reach)
                 acc = column(acc, xi, q, ci, ci[0] + dx, ci[1] + dy, points, first, second, g, c)
         return acc
 
     return walk
 
+
+@functools.cache
+def stencil_walk(pair, method: str, reach: int = CELL_REACH):
+    """wp.func (acc, xi, points, first, second, g, c) -> acc: `pair` folded over every point within h of x_i
+    (`column_walk`), column by column (x, then y, then along z), on cells of h / reach (g's): `lane_walk`'s one lane."""
+    one_lane = lane_walk(pair, method, reach, 1)
+
+    @wp.func
+    def walk(acc: Any, xi: wp.vec3, points: Any, first: wp.array(dtype=wp.int32), second: wp.array(dtype=wp.int32),
+             g: CellGrid, c: Any):
+        return one_lane(acc, xi, points, first, second, g, c, 0)
+
+    return walk

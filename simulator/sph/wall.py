@@ -13,6 +13,7 @@ import numpy as np
 import warp as wp
 
 from . import wall_kernels as wk
+from .lanes import lanes_for
 from .neighbors import SortedCells, make_cell_grid
 from .walks import WALL_REACH
 
@@ -65,7 +66,8 @@ class WallSamples:
 
     def update(self, fluid_x, neighbors):
         """ρ_b of every sample for the fluid at fluid_x, found through `neighbors` (its lists are current)."""
-        kernel = wk.wall_density_kernel(neighbors.name)
-        wp.launch(kernel, dim=self.count, device=self.device,
+        lanes = lanes_for(self.count, self.device)
+        kernel = wk.wall_density_kernel(neighbors.name, lanes)
+        wp.launch(kernel, dim=self.count * lanes, device=self.device,
                   inputs=[self.x, self.rho_static, fluid_x, *neighbors.arrays(), self.cells, self.constants],
                   outputs=[self.rho])

@@ -11,10 +11,11 @@ import functools
 
 import warp as wp
 
-from .cells import CellGrid
+from .cells import CELL_REACH, CellGrid
 from .collision_kernels import VoxelField, is_solid
+from .lanes import lane_sum
 from .sph_kernels import Constants, density_pair, w_density
-from .walks import generated_kernel, points_of, stencil_walk
+from .walks import generated_kernel, lane_walk, points_of
 
 
 @wp.func
@@ -91,17 +92,25 @@ def compute_wall_static_density(x: wp.array(dtype=wp.vec3), f: VoxelField, c: Co
 
 
 @functools.cache
-def wall_density_kernel(method: str):
-    """ρ_b = static part + Σ_j m W(|x_b − x_j|) over the fluid, its particles found by `method`."""
-    fluid_sum = stencil_walk(density_pair, method)
+def wall_density_kernel(method: str, lanes: int = 1):
+    """ρ_b = static part + Σ_j m W(|x_b − x_j|) over the fluid, its particles found by `method`; `lanes` threads
+    a sample (lanes.py)."""
+    fluid_sum = lane_walk(density_pair, method, CELL_REACH, lanes)
 
     @generated_kernel
     def compute_wall_density(wall_x: wp.array(dtype=wp.vec3), rho_static: wp.array(dtype=float),
                              x: wp.array(dtype=wp.vec3), first: wp.array(dtype=wp.int32),
                              second: wp.array(dtype=wp.int32), g: CellGrid, c: Constants,
                              wall_rho: wp.array(dtype=float)):
-        b = wp.tid()
+        t = wp.tid()
+        b = t // wp.static(lanes)
+        lane = t - b * wp.static(lanes)
         fluid = points_of(x)
-        wall_rho[b] = rho_static[b] + c.mass * fluid_sum(float(0.0), wall_x[b], fluid, first, second, g, c)
+        total = fluid_sum(float(0.0), wall_x[b], fluid, first, second, g, c, lane)
+        if wp.static(lanes > 1):
+            total = lane_sum(total, wp.static(lanes))
+            if lane != 0:
+                return
+        wall_rho[b] = rho_static[b] + c.mass * total
 
     return compute_wall_density

@@ -1,0 +1,61 @@
+"""Several threads a particle for the neighbour passes at small particle counts (walks.lane_walk): how many, and
+the sum over a particle's lanes.
+
+A particle's `lanes` threads are adjacent lanes of one warp, aligned (a kernel's thread t is lane t % lanes of
+particle t // lanes, blocks of 256 threads), so their sums meet by warp shuffles: log2(lanes) exchanges a number,
+no shared memory, no atomics. The CPU runs one thread at a time and has no shuffles: there a particle always has
+one lane, and the sums are what they always were.
+"""
+
+import warp as wp
+
+#: lanes a particle when set (benchmarks: step_breakdown.py --lanes); None: `lanes_for` chooses
+LANES: int | None = None
+#: below this many particles (or wall samples) a CUDA pass takes `SMALL_LANES` a particle: the GPU is not full.
+#: H100, one step (benchmarks/README.md): 2 lanes 0.095 against 0.101 ms at 65,536 particles, 0.255 against 0.224
+#: at 257,550; 4 and 8 lanes slower at both. The crossing is between the two, taken at their middle (not measured).
+SMALL_COUNT = 131_072
+SMALL_LANES = 2
+
+_SUM = """
+#if defined(__CUDA_ARCH__)
+    const unsigned lane = threadIdx.x & 31u;
+    const unsigned group = ((1u << lanes) - 1u) << (lane & ~(unsigned)(lanes - 1));
+    for (int offset = lanes / 2; offset > 0; offset /= 2)
+        x += __shfl_xor_sync(group, x, offset, lanes);
+#endif
+    return x;
+"""
+
+_SUM_VEC3 = """
+#if defined(__CUDA_ARCH__)
+    const unsigned lane = threadIdx.x & 31u;
+    const unsigned group = ((1u << lanes) - 1u) << (lane & ~(unsigned)(lanes - 1));
+    for (int offset = lanes / 2; offset > 0; offset /= 2)
+        for (int k = 0; k < 3; ++k)
+            x.c[k] += __shfl_xor_sync(group, x.c[k], offset, lanes);
+#endif
+    return x;
+"""
+
+
+@wp.func_native(_SUM)
+def lane_sum(x: float, lanes: int) -> float:
+    """x summed over the `lanes` lanes of this thread's particle (a power of two, ≤ 32); every lane gets it."""
+    ...
+
+
+@wp.func_native(_SUM_VEC3)
+def lane_sum_vec3(x: wp.vec3, lanes: int) -> wp.vec3:
+    """`lane_sum` of a vector."""
+    ...
+
+
+def lanes_for(count: int, device) -> int:
+    """Lanes a particle for a pass over `count` points on `device`: one on the CPU; on CUDA, LANES if set, else
+    SMALL_LANES below SMALL_COUNT (benchmarks/README.md, issue 17, gives the measurements) and one above."""
+    if not wp.get_device(device).is_cuda:
+        return 1
+    if LANES is not None:
+        return LANES
+    return SMALL_LANES if count < SMALL_COUNT else 1

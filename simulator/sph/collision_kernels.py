@@ -63,6 +63,10 @@ def first_solid_along(p0: wp.vec3d, p1: wp.vec3d, f: VoxelField) -> wp.vec4d:
     cell = wp.vec3i(int(wp.floor(p0[0])), int(wp.floor(p0[1])), int(wp.floor(p0[2])))
     if is_solid(f, cell[0], cell[1], cell[2]):
         return wp.vec4d(zero, wp.float64(cell[0]), wp.float64(cell[1]), wp.float64(cell[2]))
+    if int(wp.floor(p1[0])) == cell[0] and int(wp.floor(p1[1])) == cell[1] and int(wp.floor(p1[2])) == cell[2]:
+        # the segment stays in its (free, convex) voxel, as a step does far more often than not: no faces to
+        # cross, and none of the march's three float64 divisions (most of the collision pass's time on a GPU)
+        return wp.vec4d(wp.float64(2.0), zero, zero, zero)
     d = p1 - p0
     step = wp.vec3i(0, 0, 0)
     t_max = wp.vec3d(big, big, big)

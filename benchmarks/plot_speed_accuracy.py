@@ -25,7 +25,8 @@ STATES = [
     ("b63bd02 (IEEE math)", "step-breakdown-cuda-h100-exact.json", "validate-cuda-h100-exact.json"),
     ("approximate pair math", "step-breakdown-cuda-h100-approx.json", "validate-cuda-h100-approx.json"),
     ("direct loads", "step-breakdown-cuda-h100-fetch.json", "validate-cuda-h100-fetch.json"),
-    ("r once, lanes (defaults)", "step-breakdown-cuda-h100-lanes1.json", "validate-cuda-h100-lanes.json"),
+    ("r once, lanes", "step-breakdown-cuda-h100-lanes1.json", "validate-cuda-h100-lanes.json"),
+    ("collision exit (defaults)", "step-breakdown-cuda-h100-collide.json", "validate-cuda-h100-collide.json"),
 ]
 
 

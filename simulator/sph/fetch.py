@@ -11,20 +11,33 @@ from a cell range, so neither step is needed. The same load on the CPU: results 
 
 import warp as wp
 
+if wp.config.mode == "debug":  # Warp's own indexing, with its bounds checks, when a run is debugged
 
-@wp.func_native("return ((const wp::vec3*)a.data)[j];")
-def vec3_at(a: wp.array(dtype=wp.vec3), j: int) -> wp.vec3:
-    """a[j] of a contiguous array, 0 ≤ j < len(a)."""
-    ...
+    @wp.func
+    def vec3_at(a: wp.array(dtype=wp.vec3), j: int) -> wp.vec3:
+        return a[j]
 
+    @wp.func
+    def float_at(a: wp.array(dtype=float), j: int) -> float:
+        return a[j]
 
-@wp.func_native("return ((const float*)a.data)[j];")
-def float_at(a: wp.array(dtype=float), j: int) -> float:
-    """a[j] of a contiguous array, 0 ≤ j < len(a)."""
-    ...
+    @wp.func
+    def int_at(a: wp.array(dtype=wp.int32), j: int) -> int:
+        return a[j]
 
+else:
 
-@wp.func_native("return ((const int*)a.data)[j];")
-def int_at(a: wp.array(dtype=wp.int32), j: int) -> int:
-    """a[j] of a contiguous array, 0 ≤ j < len(a): a cell's range or list head, a list's next point."""
-    ...
+    @wp.func_native("return ((const wp::vec3*)a.data)[j];")
+    def vec3_at(a: wp.array(dtype=wp.vec3), j: int) -> wp.vec3:
+        """a[j] of a contiguous array, 0 ≤ j < len(a)."""
+        ...
+
+    @wp.func_native("return ((const float*)a.data)[j];")
+    def float_at(a: wp.array(dtype=float), j: int) -> float:
+        """a[j] of a contiguous array, 0 ≤ j < len(a)."""
+        ...
+
+    @wp.func_native("return ((const int*)a.data)[j];")
+    def int_at(a: wp.array(dtype=wp.int32), j: int) -> int:
+        """a[j] of a contiguous array, 0 ≤ j < len(a): a cell's range or list head, a list's next point."""
+        ...

@@ -11,6 +11,7 @@ import warp as wp
 
 #: lanes a particle when set (benchmarks: step_breakdown.py --lanes); None: `lanes_for` chooses
 LANES: int | None = None
+ALLOWED = (1, 2, 4, 8, 16, 32)
 #: below this many particles (or wall samples) a CUDA pass takes `SMALL_LANES` a particle: the GPU is not full.
 #: H100, one step (benchmarks/README.md): 2 lanes 0.095 against 0.101 ms at 65,536 particles, 0.255 against 0.224
 #: at 257,550; 4 and 8 lanes slower at both. The crossing is between the two, taken at their middle (not measured).
@@ -20,7 +21,7 @@ SMALL_LANES = 2
 _SUM = """
 #if defined(__CUDA_ARCH__)
     const unsigned lane = threadIdx.x & 31u;
-    const unsigned group = ((1u << lanes) - 1u) << (lane & ~(unsigned)(lanes - 1));
+    const unsigned group = lanes >= 32 ? 0xffffffffu : ((1u << lanes) - 1u) << (lane & ~(unsigned)(lanes - 1));
     for (int offset = lanes / 2; offset > 0; offset /= 2)
         x += __shfl_xor_sync(group, x, offset, lanes);
 #endif
@@ -30,7 +31,7 @@ _SUM = """
 _SUM_VEC3 = """
 #if defined(__CUDA_ARCH__)
     const unsigned lane = threadIdx.x & 31u;
-    const unsigned group = ((1u << lanes) - 1u) << (lane & ~(unsigned)(lanes - 1));
+    const unsigned group = lanes >= 32 ? 0xffffffffu : ((1u << lanes) - 1u) << (lane & ~(unsigned)(lanes - 1));
     for (int offset = lanes / 2; offset > 0; offset /= 2)
         for (int k = 0; k < 3; ++k)
             x.c[k] += __shfl_xor_sync(group, x.c[k], offset, lanes);
@@ -57,5 +58,7 @@ def lanes_for(count: int, device) -> int:
     if not wp.get_device(device).is_cuda:
         return 1
     if LANES is not None:
+        if LANES not in ALLOWED:  # a group must be adjacent lanes of one warp: a power of two up to 32
+            raise ValueError(f"lanes.LANES = {LANES!r}: allowed {', '.join(map(str, ALLOWED))} or None")
         return LANES
     return SMALL_LANES if count < SMALL_COUNT else 1

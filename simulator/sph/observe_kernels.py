@@ -200,7 +200,7 @@ class PushSums:
 
 @wp.func
 def push_pair(acc: PushSums, xb: wp.vec3, j: int, fluid: Points, c: Constants) -> PushSums:
-    if wp.length(fluid.x[j] - xb) < c.h:  # beyond h a pair adds zeros: read nothing more
+    if length_approx(fluid.x[j] - xb) < c.h:  # beyond h a pair adds zeros (the step's test: the same pairs)
         acc.a += wall_push_on(fluid.x[j], fluid.v[j], fluid.rho[j], xb, acc.rhob, c, acc.scale)
     return acc
 

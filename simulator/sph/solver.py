@@ -206,7 +206,7 @@ class Solver:
         if pairs and use_graph and self.device.is_cuda:
             # a graph replays the arrays it was captured on, and an odd step leaves the state in others: with
             # linked lists the state's buffer flips every step, with the sort the two id arrays swap
-            key = (dt, id(self.fluid), id(self.fluid.ids), self.n)  # a graph's launches hold n
+            key = (dt, id(self.fluid), id(self.fluid.ids), self.n, lanes_for(self.n, self.device))  # launches hold n
             if key not in self._graphs:
                 self._graphs[key] = (self._capture(dt), self.listed)
             graph, listed = self._graphs[key]

@@ -12,10 +12,10 @@ import warp as wp
 #: lanes a particle when set (benchmarks: step_breakdown.py --lanes); None: `lanes_for` chooses
 LANES: int | None = None
 ALLOWED = (1, 2, 4, 8, 16, 32)
-#: below this many particles (or wall samples) a CUDA pass takes `SMALL_LANES` a particle: the GPU is not full.
-#: H100, one step (benchmarks/README.md): 2 lanes 0.095 against 0.101 ms at 65,536 particles, 0.255 against 0.224
-#: at 257,550; 4 and 8 lanes slower at both. The crossing is between the two, taken at their middle (not measured).
-SMALL_COUNT = 131_072
+#: below this many fluid particles the step's neighbour passes (the wall samples' density too) take `SMALL_LANES`
+#: a particle: the GPU is not full. H100, one step (benchmarks/README.md): 2 lanes 0.093 against 0.099 ms at
+#: 65,536 particles, 0.128 against 0.114 at 99,937 (and slower above); 4 and 8 lanes slower everywhere measured.
+SMALL_COUNT = 80_000
 SMALL_LANES = 2
 
 _SUM = """
@@ -53,8 +53,8 @@ def lane_sum_vec3(x: wp.vec3, lanes: int) -> wp.vec3:
 
 
 def lanes_for(count: int, device) -> int:
-    """Lanes a particle for a pass over `count` points on `device`: one on the CPU; on CUDA, LANES if set, else
-    SMALL_LANES below SMALL_COUNT (benchmarks/README.md, issue 17, gives the measurements) and one above."""
+    """Lanes a particle for a step of `count` fluid particles on `device`: one on the CPU; on CUDA, LANES if set,
+    else SMALL_LANES below SMALL_COUNT (benchmarks/README.md, issue 17, gives the measurements) and one above."""
     if not wp.get_device(device).is_cuda:
         return 1
     if LANES is not None:

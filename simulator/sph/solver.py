@@ -139,7 +139,7 @@ class Solver:
         if not self.continuity:
             wp.launch(sk.density_kernel(self.neighbors.name), dim=self.n, device=self.device,
                       inputs=[s.x, *self.neighbors.arrays(), m.cells, m.constants, *m.wall.ranges()], outputs=[s.rho])
-        m.wall.update(s.x, self.neighbors)
+        m.wall.update(s.x, self.neighbors, lanes_for(self.n, self.device))
         self.listed = s
         return s
 

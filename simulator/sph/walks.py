@@ -161,7 +161,7 @@ def lane_walk(pair, method: str, reach: int = CELL_REACH, lanes: int = 1):
 
     Why: at 65,536 particles the GPU holds twice the warps the particles fill (132 SMs × 32 resident warps
     against 2,048), and each thread walks its 84 candidates one dependent load after another. Measured (H100,
-    benchmarks/README.md): two lanes take 6% off the step at 65,536 particles and cost 14% at 257,550; four
+    benchmarks/README.md): two lanes take 6% off the step at 65,536 particles and cost 12% at 99,937; four
     and eight cost more everywhere (lanes.py chooses)."""
     column = column_walk(pair, method, reach)
     side = 2 * reach + 1

@@ -13,7 +13,6 @@ import numpy as np
 import warp as wp
 
 from . import wall_kernels as wk
-from .lanes import lanes_for
 from .neighbors import SortedCells, make_cell_grid
 from .walks import WALL_REACH
 
@@ -64,9 +63,9 @@ class WallSamples:
         """(x, rho, start, grid): what the fluid's acceleration kernels take."""
         return self.x, self.rho, self.start, self.grid
 
-    def update(self, fluid_x, neighbors):
-        """ρ_b of every sample for the fluid at fluid_x, found through `neighbors` (its lists are current)."""
-        lanes = lanes_for(self.count, self.device)
+    def update(self, fluid_x, neighbors, lanes: int = 1):
+        """ρ_b of every sample for the fluid at fluid_x, found through `neighbors` (its lists are current);
+        `lanes` threads a sample (lanes.py: the step's, chosen from the fluid's count)."""
         kernel = wk.wall_density_kernel(neighbors.name, lanes)
         wp.launch(kernel, dim=self.count * lanes, device=self.device,
                   inputs=[self.x, self.rho_static, fluid_x, *neighbors.arrays(), self.cells, self.constants],

@@ -112,22 +112,25 @@ def list_pair(acc: Query, xq: wp.vec3, j: int, points: Listing, h: float) -> Que
     return acc
 
 
-def list_kernel(method, reach):
-    walk = walks.stencil_walk(list_pair, method, reach)
+def list_kernel(method, reach, lanes=1):
+    """Each query's neighbours by the walk the passes use (walks.lane_walk; one lane: stencil_walk's), thread t
+    lane t % lanes of query t // lanes, each lane's into its own row t (the CPU has no warp shuffles to add them)."""
+    walk = walks.lane_walk(list_pair, method, reach, lanes)
 
     @wp.kernel
     def list_neighbors(queries: wp.array(dtype=wp.vec3), x: wp.array(dtype=wp.vec3),
                        first: wp.array(dtype=wp.int32), second: wp.array(dtype=wp.int32), g: CellGrid, h: float,
                        out: wp.array2d(dtype=wp.int32), visited: wp.array2d(dtype=wp.int32),
                        count: wp.array(dtype=wp.int32)):
-        q = wp.tid()
+        t = wp.tid()
+        q = t // lanes
         points = Listing()
         points.x = x
         points.out = out
         points.visited = visited
         acc = Query()
-        acc.q = q
-        count[q] = walk(acc, queries[q], points, first, second, g, h).count
+        acc.q = t
+        count[t] = walk(acc, queries[q], points, first, second, g, h, t - q * lanes).count
 
     return list_neighbors
 
@@ -184,27 +187,6 @@ def test_neighbor_walks_find_every_point_within_h(method, reach):
         assert np.all(np.diff(cells) >= 0), "the sorted state must be ordered by cell"
 
 
-def lane_list_kernel(method, reach, lanes):
-    walk = walks.lane_walk(list_pair, method, reach, lanes)
-
-    @wp.kernel
-    def list_by_lane(queries: wp.array(dtype=wp.vec3), x: wp.array(dtype=wp.vec3),
-                     first: wp.array(dtype=wp.int32), second: wp.array(dtype=wp.int32), g: CellGrid, h: float,
-                     out: wp.array2d(dtype=wp.int32), visited: wp.array2d(dtype=wp.int32),
-                     count: wp.array(dtype=wp.int32)):
-        t = wp.tid()  # lane t % lanes of query t // lanes, as the kernels deal them (lanes.py)
-        q = t // lanes
-        points = Listing()
-        points.x = x
-        points.out = out
-        points.visited = visited
-        acc = Query()
-        acc.q = t
-        count[t] = walk(acc, queries[q], points, first, second, g, h, t - q * lanes).count
-
-    return list_by_lane
-
-
 @pytest.mark.parametrize("method, reach, lanes", [("sorted", 2, 2), ("sorted", 2, 4), ("linked", 2, 8),
                                                   ("sorted", walks.WALL_REACH, 4)])
 def test_lanes_share_the_stencil_without_gap_or_overlap(method, reach, lanes):
@@ -224,7 +206,7 @@ def test_lanes_share_the_stencil_without_gap_or_overlap(method, reach, lanes):
     out = wp.full((n * lanes, 200), -1, dtype=wp.int32, device="cpu")
     visited = wp.full((n * lanes, 400), -1, dtype=wp.int32, device="cpu")
     count = wp.zeros(n * lanes, dtype=wp.int32, device="cpu")
-    wp.launch(lane_list_kernel(method, reach, lanes), dim=n * lanes, device="cpu",
+    wp.launch(list_kernel(method, reach, lanes), dim=n * lanes, device="cpu",
               inputs=[xs, xs, *structure.arrays(), grid, h], outputs=[out, visited, count])
     found = out.numpy().reshape(n, lanes, -1)
     dist = np.linalg.norm(p[:, None, :].astype(np.float64) - p[None, :, :], axis=-1)

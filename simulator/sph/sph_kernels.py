@@ -133,8 +133,9 @@ def pressure_term(pi: float, rhoi: float, pj: float, rhoj: float, c: Constants) 
 def pair_force(d: wp.vec3, r: float, vi: wp.vec3, pi: float, rhoi: float, vj: wp.vec3, rhoj: float,
                c: Constants, scale: float):
     """Force density on i from j (d = x_i − x_j, r = `length_approx(d)`: the caller's test r < h took both, and
-    the GPU does not merge two inline-assembly square roots of the same d), without the common factor m, δ-SPH's density rate on i from j
-    (`density_diffusion_pair`, 0 when c.diffusion = 0) and ∇W_ij (particle shifting sums it): pressure (eq. 5,
+    the GPU does not merge two inline-assembly square roots of the same d), without the common factor m, δ-SPH's
+    density rate on i from j (`density_diffusion_pair`, 0 when c.diffusion = 0) and ∇W_ij (particle shifting sums
+    it): pressure (eq. 5,
     times the gradient correction `scale`), viscosity (eq. 6), and Monaghan's artificial viscosity on approaching
     pairs.
 
@@ -196,8 +197,8 @@ def density_kernel(method: str):
 
 @wp.func
 def wall_pair_push(d: wp.vec3, r: float, vi: wp.vec3, pi: float, rhoi: float, rhob: float, c: Constants):
-    """The push of the wall sample b at rest on fluid particle i (d = x_i − x_b, r = `length_approx(d)`), as two terms of its acceleration
-    a_ib = pressure · m_b scale / ρ_i + friction · m_b [m/s²]: the pressure term ∇W (−ρ_i (p_i/ρ_i² + p_b/ρ_b²))
+    """The push of the wall sample b at rest on fluid particle i (d = x_i − x_b, r = `length_approx(d)`), as two
+    terms of its acceleration a_ib = pressure · m_b scale / ρ_i + friction · m_b [m/s²]: the pressure term ∇W (−ρ_i (p_i/ρ_i² + p_b/ρ_b²))
     and Monaghan's artificial viscosity against a neighbour at rest. Written once for both sides: the fluid's
     acceleration (`wall_push_pair`) and the force of the fluid on the wall (observe_kernels.py). Two terms, not
     their sum, so that the fluid's sum over samples scales each once, as it always has (same rounding); and ∇W_ib

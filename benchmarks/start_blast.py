@@ -37,7 +37,8 @@ SCENES = ROOT / "benchmarks/scenes"
 
 
 def score(path: Path, summary: dict) -> dict:
-    return {"particles": summary["particles"], **analysis.spray_scores(path), "wall_s": summary["wall_s"]}
+    return {"particles": summary["particles"], **analysis.spray_scores(path), "wall_s": summary["wall_s"],
+            "settled_s": summary.get("settled_s", 0.0), "settle_wall_s": summary.get("settle_wall_s", 0.0)}
 
 
 def block_lattice(lower, upper, spacing, grid):

@@ -5,6 +5,7 @@
     python benchmarks/validate.py --device cuda --sound-factor 40              # a stiffer fluid: c0 = 40 √(2gH)
     python benchmarks/validate.py --device cuda --density summation            # the paper's summation density
     python benchmarks/validate.py --device cpu --density-diffusion 0 --initial-density uniform   # issue 15's before
+    python benchmarks/validate.py --device cpu --settle 0                      # the tank unsettled (before settle.py)
 
 Writes benchmarks/results/validate-<device>.json and prints a table.
 """
@@ -95,7 +96,7 @@ def tank(directory: Path, spacing: float, end: float, device: str, **extra) -> d
             "density": params["density"],
             "sound_speed": summary["sound_speed"],
             "wall_s": summary["wall_s"], "max_density_error": summary["max_density_error"],
-            "surface": [p["surface"] for p in profiles], "times": t.tolist(),
+            "settled_s": summary.get("settled_s", 0.0), "surface": [p["surface"] for p in profiles], "times": t.tolist(),
             "centre_of_mass_y": x[:, :, 1].mean(axis=1).tolist(), "max_displacement_speed": speeds,
             "final_profile": profiles[-1]}
 
@@ -132,6 +133,8 @@ def main():
                         help="Monaghan's α against the walls in every run (default: the scenes' own, α's)")
     parser.add_argument("--initial-density", choices=("hydrostatic", "uniform"), default=None,
                         help="the start's density in every run (default: the scenes' own)")
+    parser.add_argument("--settle", default=None,
+                        help='[time] settle of both scenes: "auto" or seconds (default: the scenes\', "auto")')
     parser.add_argument("--out", type=Path, default=None)
     args = parser.parse_args()
     wp.init()
@@ -151,14 +154,20 @@ def main():
     variant_name += f"-{args.initial_density}" if args.initial_density else ""
     variant_name += f"-alpha{args.artificial_viscosity:g}" if args.artificial_viscosity is not None else ""
     variant_name += f"-wall{args.wall_friction:g}" if args.wall_friction is not None else ""
+    variant_name += f"-settle{args.settle}" if args.settle is not None else ""
+    report["settle"] = args.settle or "the scenes' default"
     out = args.out or ROOT / "benchmarks/results" / f"validate-{device.split(':')[0]}{variant_name}.json"
 
     def save():  # after every case: a run cut short keeps what it measured
         out.write_text(json.dumps(report, indent=1))
 
     def settings(column_height):  # the scene's [physics] for the options given, c0 from the column's height
-        return physics(args.sound_factor, args.density, column_height, args.density_diffusion, args.initial_density,
-                       args.artificial_viscosity, args.wall_friction)
+        replace = physics(args.sound_factor, args.density, column_height, args.density_diffusion, args.initial_density,
+                          args.artificial_viscosity, args.wall_friction)
+        if args.settle is not None:
+            value = args.settle if args.settle == "auto" else float(args.settle)
+            replace["[time]"] = f"[time]\nsettle = {json.dumps(value)}"
+        return replace
 
     def record(row):
         rows.append(row)

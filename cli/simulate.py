@@ -118,6 +118,10 @@ def scene_command(scene_path, output, end_time, device, neighbors, collision, ca
                f"in {summary['wall_s']:.1f} s ({summary['steps_per_s']:.0f} steps/s, "
                f"{summary['particle_steps_per_s']:.3g} particle-steps/s)")
     click.echo(f"  voxel file {'from cache' if summary['vox_from_cache'] else 'voxelized'}: {summary['vox_path']}")
+    if "settled_s" in summary:  # still water settled before t = 0 ([time] settle; not in wall_s)
+        click.echo(f"  settled the still water for {summary['settled_s']:.3g} s before t = 0 ({summary['settle_steps']:,} "
+                   f"steps, {summary['quenches']} quenches, {summary['settle_wall_s']:.1f} s; [time] settle = 0 turns "
+                   "it off)")
     if "emitted" in summary:
         click.echo(f"  emitters and sinks: {summary['emitted']:,} particles emitted, {summary['removed']:,} removed, "
                    f"{summary['particles']:,} in the scene at the end (room for {summary['capacity']:,})")

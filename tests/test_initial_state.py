@@ -55,7 +55,8 @@ def test_uniform_start_and_the_summation_density(tmp_path):
 
 
 def speeds(tmp_path, name, physics, end=0.3):
-    path = scene_with(tmp_path, name, "tank_at_rest", physics)
+    """The tank at rest's particle speeds, unsettled (settle = 0: the start itself, not settle.py's remedy)."""
+    path = scene_with(tmp_path, name, "tank_at_rest", physics, replace=[("[time]", "[time]\nsettle = 0")])
     run_scene(path, output=tmp_path / f"{name}.h5", end_time=end, device="cpu", cache_directory=tmp_path / "cache")
     with h5py.File(tmp_path / f"{name}.h5", "r") as f:
         v = f["particles/fluid/velocity/value"][:]
@@ -66,7 +67,8 @@ def speeds(tmp_path, name, physics, end=0.3):
 def test_a_tank_started_hydrostatic_does_not_ring_and_one_started_uniform_does(tmp_path):
     """Issue 15's still-water target: max speed below 0.05 √(gH) after 0.1 s (0.086 m/s for H = 0.3 m). Measured at
     0.02: the uniform start rings (mean speed 0.019 m/s at 0.1 s), the hydrostatic one 0.0055 m/s; after that both
-    grow slowly as the cubic lattice rearranges near the walls (max 0.057 / 0.075 m/s at 0.3 s: packing is left)."""
+    grow slowly as the cubic lattice rearranges near the walls (max 0.057 / 0.075 m/s at 0.3 s; by 0.85 s 0.106 m/s,
+    over the bound: what settling removes, tests/test_settle.py). Both run unsettled, to see the start alone."""
     bound = 0.05 * np.sqrt(9.81 * 0.3)
     t, still = speeds(tmp_path, "hydrostatic", "")
     _, ringing = speeds(tmp_path, "uniform", 'initial_density = "uniform"')

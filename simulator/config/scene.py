@@ -47,6 +47,9 @@ class Scene(geometry.Scene):
 _RATIO = (lambda v: POSITIVE[0](v) and 1 < v <= 5,
           "a number above 1 and at most 5 (h = ratio × spacing must reach the nearest lattice neighbours)")
 
+#: [time] settle: "auto" (pipeline/settle.py decides) or the seconds still water settles before t = 0 (0: none)
+_SETTLE = (lambda v: v == "auto" or NONNEG[0](v), '"auto" or a number of seconds ≥ 0')
+
 SIMULATOR_SCHEMA = {
     "physics": {"rest_density": (POSITIVE, 1000.0), "viscosity": (NONNEG, 1.0e-3), "gravity": (VEC3, [0.0, -9.81, 0.0]),
                 "stiffness": (POSITIVE, None), "sound_speed": (POSITIVE, None),
@@ -65,7 +68,8 @@ SIMULATOR_SCHEMA = {
     # the neighbour search and the collision against the voxels (numerics.py; first = the default)
     "numerics": {"neighbors": (one_of(*numerics.NEIGHBORS), numerics.NEIGHBORS[0]),
                  "collision": (one_of(*numerics.COLLISIONS), numerics.COLLISIONS[0])},
-    "time": {"end": (POSITIVE, 1.0), "output_rate": (POSITIVE, 30.0), "dt": (POSITIVE, None), "cfl": (POSITIVE, 0.8)},
+    "time": {"end": (POSITIVE, 1.0), "output_rate": (POSITIVE, 30.0), "dt": (POSITIVE, None), "cfl": (POSITIVE, 0.8),
+             "settle": (_SETTLE, "auto")},
     "output": {"path": (tables.STRING, None)},
 }
 #: every section of a scene file, in the order docs/scene-format.md gives them
@@ -89,10 +93,16 @@ def scene_from_dict(raw: dict, path, text: str | None = None) -> Scene:
             raise SceneError(f"{where}: '{name}' must be an array of tables, written [[{name}]]")
     physics = numerics.settle_physics(
         tables.section(raw.get("physics", {}), "physics", SIMULATOR_SCHEMA["physics"], (), where), where)
+    time = tables.section(raw.get("time", {}), "time", SIMULATOR_SCHEMA["time"], (), where)
+    moving = [n for n, block in enumerate(shape.get("fluid", ()), 1) if any(block.velocity)]
+    if time["settle"] != "auto" and time["settle"] > 0 and moving:
+        raise SceneError(f"{where}: [time] settle = {time['settle']} lets the water come to rest before t = 0, but "
+                         f"[[fluid]] block {moving[0]} starts moving (velocity {list(shape['fluid'][moving[0] - 1].velocity)}"
+                         "); allowed with a moving block: settle = 0 or \"auto\" (which settles only still water)")
     return Scene(
         **shape, text=text if text is not None else tables.to_toml(raw),
         emitters=flows.emitters_from(raw, where), sinks=flows.sinks_from(raw, where), physics=physics,
-        time=tables.section(raw.get("time", {}), "time", SIMULATOR_SCHEMA["time"], (), where),
+        time=time,
         output=tables.section(raw.get("output", {}), "output", SIMULATOR_SCHEMA["output"], (), where),
         numerics=tables.section(raw.get("numerics", {}), "numerics", SIMULATOR_SCHEMA["numerics"], (), where),
         **observations.observations_from_dict(raw, where),

@@ -30,6 +30,7 @@ from . import resume as resume_run
 from .health import DENSITY_ERROR_WARNING, artefacts, budget, compressed_start, divergence, instability_message
 from .inflow import Flows
 from .particles import hydrostatic_densities, in_domain, lattice_count, seed
+from .settle import settle, settle_time
 
 #: bytes a particle takes while it is seeded (float64 lattice, masks, copies) and on the device (two state buffers,
 #: ids, densities, the sort's ranks: 72 B; with the cell tables and wall samples 136-162 B in dragon_box,
@@ -59,6 +60,7 @@ class Setup:
     dt: float
     substeps: int
     flows: Flows | None = None  # the scene's emitters and sinks (inflow.py), None without
+    settle_s: float = 0.0  # still water's settling before t = 0 [s] (settle.py), 0 none
 
 
 def prepare(scene_path, *, device=None, neighbors=None, collision=None, cache_directory=None,
@@ -87,6 +89,8 @@ def prepare(scene_path, *, device=None, neighbors=None, collision=None, cache_di
     substeps = max(int(math.ceil(per_frame - 1e-9)), 1)
     upper = grid.upper
     solid_packed = grid.solid_packed()
+    settle_s = settle_time(scene.time["settle"], positions, velocities, block_of, scene.particle_spacing, grid,
+                           params.gravity)
     densities = None
     if params.initial_density == "hydrostatic":
         densities = hydrostatic_densities(positions, velocities, block_of, scene.particle_spacing, grid,
@@ -109,7 +113,7 @@ def prepare(scene_path, *, device=None, neighbors=None, collision=None, cache_di
         flows.floor = solver.floor  # potential energy from the solver's floor, as the budget counts it
     dt = params.frame_dt / substeps
     attach_observers(solver, observe.plan_for_scene(scene, grid, dt, substeps), grid)
-    return Setup(scene, grid, outcome, params, solver, removed, dt, substeps, flows)
+    return Setup(scene, grid, outcome, params, solver, removed, dt, substeps, flows, settle_s)
 
 
 def check_particle_memory(count: int, device) -> None:
@@ -240,6 +244,14 @@ def _run_scene(scene, out: Path, end_time, device, neighbors, collision, cache_d
         worst, start_energy, previous = dict(checkpoint.worst), checkpoint.start, checkpoint.last
     else:
         first_frame = 1
+        if setup.settle_s > 0:  # before t = 0: frame 0 is the settled state, a resumed run never settles again
+            on_stage("settling")
+            began = time.perf_counter()
+            settled = settle(solver, setup.settle_s, dt)
+            settled["settle_wall_s"] = time.perf_counter() - began
+            on_stage("simulating")
+            summary.update(settled)
+            attributes["settled"] = settled
         writer = TrajectoryWriter(out, solver.capacity, attributes, series=observers.series() if observers else (),
                                   statics=observers.statics() if observers else None,
                                   obstacles=placed_meshes(scene), flows=flows is not None)

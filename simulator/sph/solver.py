@@ -310,6 +310,18 @@ class Solver:
                 "energy_kinetic": float(energy[0]), "energy_potential": float(energy[1]),
                 "energy_elastic": float(energy[2]), "gradient_scale": self.gradient.value()}
 
+    def kinetic_energy(self) -> float:
+        """Σ ½ m v² of the current state [J] (settling's quench watches it: pipeline/settle.py)."""
+        self.energy.zero_()
+        wp.launch(ek.sum_fluid_energy, dim=self.n, device=self.device,
+                  inputs=[self.fluid.x, self.fluid.v, self.rho, self.model.constants, self.floor,
+                          self.gradient.scale], outputs=[self.energy])
+        return float(self.energy.numpy()[0])
+
+    def stop(self) -> None:
+        """Every particle's velocity to zero (settling's quench)."""
+        self.fluid.v.zero_()
+
     def device_bytes(self) -> dict:
         """Bytes of memory the solver's arrays hold on its device, by part: the particles' (state, densities,
         scratch), the neighbour search's (per cell and per particle), the wall samples', the gradient

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from conftest import SCENES
 
-from foundation.errors import SceneError
+from foundation.errors import SceneError, SimulationError
 from simulator.config import load_scene
 from simulator.output.analysis import spray_scores
 from simulator.pipeline.run import prepare, run_scene
@@ -88,3 +88,29 @@ def test_a_settled_run_starts_at_rest_at_step_zero_and_says_it_settled(tank_runs
     # frame 0 is the settled state, not the seeded lattice
     with h5py.File(tank_runs["unsettled"][2], "r") as f:
         assert np.abs(start - f["particles/fluid/position/value"][0]).max() > 1e-4
+
+
+def test_water_that_diverges_while_settling_says_so_and_writes_nothing(tmp_path):
+    """A fixed dt 6× over the CFL limit: without the check the quench hid it and the run carried NaN densities. The
+    error names the settling and the cause, and an existing output file (to be overwritten) is left as it was."""
+    out = tmp_path / "run.h5"
+    out.write_bytes(b"an earlier run")
+    scene = load_scene(SCENES / "tank_at_rest.toml", {"scene.particle_spacing": 0.05, "time.end": 0.05,
+                                                        "time.dt": 0.01})
+    with pytest.raises(SimulationError, match=r"diverged while settling.*before t = 0.*exceeds the CFL limit.*"
+                                              r"nothing was written"):
+        run_scene(scene, output=out, device="cpu", cache_directory=tmp_path / "cache", overwrite=True)
+    assert out.read_bytes() == b"an earlier run"
+
+
+@pytest.mark.skipif(not __import__("warp").is_cuda_available(), reason="no CUDA device here")
+def test_probes_after_settling_on_cuda_sample_the_water(tmp_path):
+    """A CUDA graph captured while settling (observers off) must not be replayed by the run: with an even number
+    of settling steps its buffers were the run's, and the probes read nothing (a review's finding)."""
+    dt = prepare(SCENES / "submerged_block.toml", device="cpu", cache_directory=tmp_path / "cache").dt
+    scene = load_scene(SCENES / "submerged_block.toml", {"time.settle": 400 * dt, "time.end": 0.1})
+    summary = run_scene(scene, output=tmp_path / "run.h5", device="cuda:0", cache_directory=tmp_path / "cache")
+    assert summary["settle_steps"] % 2 == 0, summary["settle_steps"]
+    with h5py.File(tmp_path / "run.h5", "r") as f:
+        pressure = f["observables/probes/column/pressure/value"][:]
+    assert np.isfinite(pressure).all() and pressure[-1].max() > 100.0, pressure[-1]

@@ -95,8 +95,8 @@ def test_the_still_water_pressure_score_reads_hydrostatic_water_as_such():
 
 def test_still_water_in_the_rocker_arm_holds_hydrostatic_pressure_after_a_second(tmp_path):
     """Issue 15's still-water pressure target in a curved mesh tank: the interior's pressure over the last 0.1 s of
-    a 1 s run within 2% of ρ0 g depth in every band of 2h (measured 0.46%; the armadillo, 2.5 min, 1.20%; both
-    read 1.9-2.1% at 0.2 s, while the start's motion is still settling)."""
+    a 1 s run within 2% of ρ0 g depth in every band of 2h (measured 0.34% settled, 0.46% before settle.py; the
+    armadillo, 2.5 min, 1.55% settled, 1.20% before; unsettled both read 1.9-2.1% at 0.2 s)."""
     from simulator.config import load_scene
 
     run_scene(load_scene(SCENES / "rocker_tank.toml", {"time.end": 1.0}), output=tmp_path / "rocker.h5",

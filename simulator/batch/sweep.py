@@ -345,6 +345,8 @@ def _short(value) -> str:
 #: [physics] keys that came after the hash did; left out of it while unset (None), so that a sweep run before
 #: they existed finds its finished cases
 LATER_PHYSICS_KEYS = ("wall_friction",)
+#: [time] keys added after sweeps were run, with the default they count only when set to something else
+LATER_TIME_DEFAULTS = {"settle": "auto"}
 
 
 def case_hash(scene: Scene, run: dict, digests: dict | None = None) -> str:
@@ -363,7 +365,7 @@ def case_hash(scene: Scene, run: dict, digests: dict | None = None) -> str:
         "fluid": [[b.lower, b.upper, b.velocity] for b in scene.fluid],
         # keys added after sweeps were run count only when set: a new key's default keeps the old hashes
         "physics": {k: v for k, v in scene.physics.items() if not (k in LATER_PHYSICS_KEYS and v is None)},
-        "time": scene.time,
+        "time": {k: v for k, v in scene.time.items() if not (k in LATER_TIME_DEFAULTS and v == LATER_TIME_DEFAULTS[k])},
     }
     observed = _observed(scene)
     if observed:  # only then: the cases of scenes without probes keep the hashes they had before probes existed

@@ -92,6 +92,19 @@ def divergence(diag: dict, params) -> str:
 
 
 def instability_message(frame, t, symptom, diag, previous, params, dt) -> str:
+    kept = "frame 0 is kept" if frame == 1 else f"frames 0-{frame - 1} are kept"
+    return (f"the run diverged in frame {frame} (t = {t:.4g} s): {symptom}; likely cause: {likely_cause(previous, params, dt)}; "
+            f"{kept}, frame {frame} was not written")
+
+
+def settling_instability_message(t, seconds, symptom, previous, params, dt) -> str:
+    """The still water diverged while it settled before t = 0 (settle.py): nothing of the run is written yet."""
+    return (f"the still water diverged while settling, {t:.3g} s into its {seconds:.3g} s before t = 0 ([time] "
+            f"settle): {symptom}; likely cause: {likely_cause(previous, params, dt)}; nothing was written")
+
+
+def likely_cause(previous, params, dt) -> str:
+    """Why a run diverged, from the step against its limits and the last diagnostics before it."""
     speed = previous["max_speed"]
     args = (params.h, params.sound_speed, speed, params.viscosity, params.rest_density,
             float(np.linalg.norm(params.gravity)), params.cfl)
@@ -107,6 +120,4 @@ def instability_message(frame, t, symptom, diag, previous, params, dt) -> str:
     else:
         cause = (f"the time step dt = {dt:.3g} s is within the CFL limit {with_diffusion:.3g} s; check the stiffness "
                  "and viscosity against the flow")
-    kept = "frame 0 is kept" if frame == 1 else f"frames 0-{frame - 1} are kept"
-    return (f"the run diverged in frame {frame} (t = {t:.4g} s): {symptom}; likely cause: {cause}; "
-            f"{kept}, frame {frame} was not written")
+    return cause

@@ -90,7 +90,11 @@ def prepare(scene_path, *, device=None, neighbors=None, collision=None, cache_di
     upper = grid.upper
     solid_packed = grid.solid_packed()
     settle_s = settle_time(scene.time["settle"], positions, velocities, block_of, scene.particle_spacing, grid,
-                           params.gravity)
+                           params.gravity) if len(positions) else 0.0
+    if settle_s / params.dt > MAX_STEPS:
+        raise SceneError(f"settling the still water for {settle_s:.3g} s ([time] settle) in steps of dt = "
+                         f"{params.dt:.3g} s is {settle_s / params.dt:.3g} steps, more than {MAX_STEPS:.0e}; "
+                         "allowed: settle = 0, \"auto\" or a shorter time")
     densities = None
     if params.initial_density == "hydrostatic":
         densities = hydrostatic_densities(positions, velocities, block_of, scene.particle_spacing, grid,
@@ -245,9 +249,9 @@ def _run_scene(scene, out: Path, end_time, device, neighbors, collision, cache_d
     else:
         first_frame = 1
         if setup.settle_s > 0:  # before t = 0: frame 0 is the settled state, a resumed run never settles again
-            on_stage("settling")
+            on_stage(f"settling {setup.settle_s:.3g} s before t = 0")
             began = time.perf_counter()
-            settled = settle(solver, setup.settle_s, dt)
+            settled = settle(solver, setup.settle_s, dt, params)
             settled["settle_wall_s"] = time.perf_counter() - began
             on_stage("simulating")
             summary.update(settled)

@@ -19,6 +19,9 @@ import math
 
 import numpy as np
 
+from foundation.errors import SimulationError
+
+from .health import divergence, settling_instability_message
 from .particles import where_free
 
 #: how long "auto" settles, in units of √(H/g) (H the water's depth): SETTLE_PERIODS, or SETTLE_PERIODS_PER_LAYER
@@ -78,34 +81,47 @@ def held_still(positions, velocities, block_of, spacing: float, grid, gravity) -
     for sites, (low, high) in zip(blocks, spans):
         for a, sign in directions:
             step = sign * np.eye(3, dtype=np.int64)[a]
-            beyond = sites[sites[:, a] == (high[a] if sign > 0 else low[a])] + step
+            outer = sites[sites[:, a] == (high[a] if sign > 0 else low[a])]
+            beyond = outer + step
             in_other = np.zeros(len(beyond), bool)
             for other_low, other_high in spans:
                 in_other |= np.all((beyond >= other_low) & (beyond <= other_high), axis=1)
+            # half a spacing out as well: with voxels finer than the spacing a wall thinner than a spacing lies
+            # between the particle and the next site, which is then free beyond it
             _, free = where_free(origin + beyond * spacing, grid, solid)
-            if np.any(free & ~in_other):
+            _, free_half = where_free(origin + (outer + 0.5 * step) * spacing, grid, solid)
+            if np.any(free & free_half & ~in_other):
                 return False
     return True
 
 
-def settle(solver, seconds: float, dt: float) -> dict:
+def settle(solver, seconds: float, dt: float, params) -> dict:
     """Run `solver` for `seconds` in steps of `dt`, zeroing every velocity whenever the kinetic energy has fallen
     since the last look (every CHECK_STEPS steps), then zero them and set its clock back to step 0. Returns
-    {"settled_s": the time run, "settle_steps", "quenches"}. The solver's observers are off meanwhile."""
-    steps = int(math.ceil(seconds / dt - 1e-9)) if seconds > 0 else 0
+    {"settled_s": the time run, "settle_steps", "quenches"}. The solver's observers are off meanwhile.
+
+    Each look is also the run's divergence check (health.divergence): a quench would otherwise hide a step over
+    its limit until the run (a fixed dt 6× the CFL limit settled into NaN densities that the run then carried).
+    Raises SimulationError, before anything is written."""
+    steps = math.ceil(seconds / dt - 1e-9) if seconds > 0 else 0
     observers, solver.observers = solver.observers, None
     quenches, last, done = 0, 0.0, 0
+    previous = solver.diagnostics()
     try:
         while done < steps:
             chunk = min(CHECK_STEPS, steps - done)
             solver.advance(chunk, dt)
             done += chunk
-            kinetic = solver.kinetic_energy()
+            diag = solver.diagnostics()
+            symptom = divergence(diag, params)
+            if symptom:
+                raise SimulationError(settling_instability_message(done * dt, seconds, symptom, previous, params, dt))
+            kinetic = diag["energy_kinetic"]
             if kinetic < last:
                 solver.stop()
                 quenches += 1
                 kinetic = 0.0
-            last = kinetic
+            last, previous = kinetic, diag
         solver.stop()
         solver.steps_done = 0
     finally:

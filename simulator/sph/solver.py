@@ -26,11 +26,11 @@ def frame_diagnostics(x: wp.array(dtype=wp.vec3), v: wp.array(dtype=wp.vec3), rh
                       rest_density: float, f: ck.VoxelField, out_float: wp.array(dtype=float),
                       out_int: wp.array(dtype=wp.int32)):
     """out_float: [max speed, max compression (ρ − ρ0)/ρ0, sum |ρ − ρ0|/ρ0, max expansion (ρ0 − ρ)/ρ0];
-    out_int: [inside solid, non-finite]."""
+    out_int: [inside solid, non-finite (position, velocity or density)]."""
     i = wp.tid()
     xi = x[i]
     vi = v[i]
-    if not (wp.isfinite(xi) and wp.isfinite(vi)):
+    if not (wp.isfinite(xi) and wp.isfinite(vi) and wp.isfinite(rho[i])):
         wp.atomic_add(out_int, 1, 1)
         return
     wp.atomic_max(out_float, 0, wp.length(vi))
@@ -206,7 +206,10 @@ class Solver:
         if pairs and use_graph and self.device.is_cuda:
             # a graph replays the arrays it was captured on, and an odd step leaves the state in others: with
             # linked lists the state's buffer flips every step, with the sort the two id arrays swap
-            key = (dt, id(self.fluid), id(self.fluid.ids), self.n, lanes_for(self.n, self.device))  # launches hold n
+            # launches hold n; a graph captured without observers (settling, pipeline/settle.py) has none of their
+            # kernels, and one with them samples into their buffers: neither may stand in for the other
+            key = (dt, id(self.fluid), id(self.fluid.ids), self.n, lanes_for(self.n, self.device),
+                   self.observers is not None)
             if key not in self._graphs:
                 self._graphs[key] = (self._capture(dt), self.listed)
             graph, listed = self._graphs[key]
@@ -309,14 +312,6 @@ class Solver:
                 "nonfinite": int(it[1]), "wall_contacts": contacts, "rescued": rescued,
                 "energy_kinetic": float(energy[0]), "energy_potential": float(energy[1]),
                 "energy_elastic": float(energy[2]), "gradient_scale": self.gradient.value()}
-
-    def kinetic_energy(self) -> float:
-        """Σ ½ m v² of the current state [J] (settling's quench watches it: pipeline/settle.py)."""
-        self.energy.zero_()
-        wp.launch(ek.sum_fluid_energy, dim=self.n, device=self.device,
-                  inputs=[self.fluid.x, self.fluid.v, self.rho, self.model.constants, self.floor,
-                          self.gradient.scale], outputs=[self.energy])
-        return float(self.energy.numpy()[0])
 
     def stop(self) -> None:
         """Every particle's velocity to zero (settling's quench)."""

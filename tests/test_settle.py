@@ -106,11 +106,14 @@ def test_water_that_diverges_while_settling_says_so_and_writes_nothing(tmp_path)
 @pytest.mark.skipif(not __import__("warp").is_cuda_available(), reason="no CUDA device here")
 def test_probes_after_settling_on_cuda_sample_the_water(tmp_path):
     """A CUDA graph captured while settling (observers off) must not be replayed by the run: with an even number
-    of settling steps its buffers were the run's, and the probes read nothing (a review's finding)."""
-    dt = prepare(SCENES / "submerged_block.toml", device="cpu", cache_directory=tmp_path / "cache").dt
+    of settling steps its buffers were the run's, and the probes read nothing (a review's finding; on an H100
+    without the graph key's observer flag 160 of the 161 samples read 0 Pa, with it none)."""
+    dt = prepare(SCENES / "submerged_block.toml", device="cuda:0", cache_directory=tmp_path / "cache").dt
     scene = load_scene(SCENES / "submerged_block.toml", {"time.settle": 400 * dt, "time.end": 0.1})
     summary = run_scene(scene, output=tmp_path / "run.h5", device="cuda:0", cache_directory=tmp_path / "cache")
     assert summary["settle_steps"] % 2 == 0, summary["settle_steps"]
     with h5py.File(tmp_path / "run.h5", "r") as f:
         pressure = f["observables/probes/column/pressure/value"][:]
-    assert np.isfinite(pressure).all() and pressure[-1].max() > 100.0, pressure[-1]
+    # every sample of the column (0.08-0.24 m deep: 780-2,400 Pa) reads the water, none a buffer nothing wrote
+    unsampled = np.count_nonzero(~(pressure.min(axis=1) > 100.0))
+    assert unsampled == 0, f"{unsampled} of {len(pressure)} samples read no water: {pressure.min(axis=1)[:20]}"

@@ -90,6 +90,11 @@ def scene_command(scene_path, output, end_time, device, neighbors, collision, ca
         click.echo(f"frame {info['frame']}/{info['frames']}: t = {info['time']:.4g} of {info['end']:.4g} s, "
                    f"{info['steps_per_s']:.0f} steps/s, {elapsed:.0f} s elapsed, ~{eta:.0f} s left", err=True)
 
+    def on_stage(text):
+        bar.set_description_str(text)
+        if not (quiet or terminal) and text.startswith("settling") and ": 0 of " in text:
+            click.echo(text, err=True)  # a log sees the settling start (it is not a frame), not its ticks
+
     with user_errors():
         if overwrite and resume:
             raise click.UsageError("give --resume (continue the run in the output file) or --overwrite (replace it), "
@@ -98,7 +103,7 @@ def scene_command(scene_path, output, end_time, device, neighbors, collision, ca
         scene = load_scene(scene_path, parse_settings(settings)) if settings else scene_path
         try:
             summary = run_scene(scene, output=output, end_time=end_time, device=device, neighbors=neighbors,
-                                collision=collision, cache_directory=cache_dir, on_stage=bar.set_description_str,
+                                collision=collision, cache_directory=cache_dir, on_stage=on_stage,
                                 on_frame=on_frame, overwrite=overwrite, resume=resume)
         finally:
             bar.close()

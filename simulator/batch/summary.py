@@ -22,7 +22,7 @@ CASE_COLUMNS = ("index", "case", "scene")
 #: after the case's own columns and its parameters; docs/sweep-format.md says what each holds
 COLUMNS = ("status", "reused", "wall_s", "steps", "steps_per_s", "particle_steps_per_s", "particles", "frames",
            "max_density_error", "max_compression", "max_expansion", "inside_solid", "rescued", "wall_contacts", "removed_inside_solid", "removed_outside_domain",
-           "vox_from_cache", "device", "worker", "output", "error")
+           "settled_s", "vox_from_cache", "device", "worker", "output", "error")
 #: after the statistics' columns (a sweep with [[statistic]] tables only): why a statistic's cell is empty
 NOTE_COLUMN = "statistics_note"
 
@@ -43,6 +43,8 @@ def row(case, record: dict | None, folder: Path, statistics=()) -> dict:
         "max_compression": run.get("max_compression"), "max_expansion": run.get("max_expansion"),
         "inside_solid": run.get("inside_solid"), "rescued": run.get("rescued"), "wall_contacts": run.get("wall_contacts"),
         "removed_inside_solid": removed.get("inside_solid"), "removed_outside_domain": removed.get("outside_domain"),
+        # 0 for a case that did not settle (or ran before settling existed: a reused tank's case ran unsettled)
+        "settled_s": run.get("settled_s", 0.0) if run else None,
         "vox_from_cache": run.get("vox_from_cache"), "device": run.get("device"), "worker": record.get("worker"),
         "output": run.get("output") or (str(folder) if record else None), "error": record.get("error"),
     })

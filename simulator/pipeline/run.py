@@ -249,9 +249,16 @@ def _run_scene(scene, out: Path, end_time, device, neighbors, collision, cache_d
     else:
         first_frame = 1
         if setup.settle_s > 0:  # before t = 0: frame 0 is the settled state, a resumed run never settles again
-            on_stage(f"settling {setup.settle_s:.3g} s before t = 0")
-            began = time.perf_counter()
-            settled = settle(solver, setup.settle_s, dt, params)
+            began, shown = time.perf_counter(), [0.0]
+
+            def settling(done_s):  # the stage's text, at most twice a second
+                now = time.perf_counter()
+                if done_s == 0.0 or now - shown[0] >= 0.5:
+                    shown[0] = now
+                    on_stage(f"settling the still water before t = 0: {done_s:.3g} of {setup.settle_s:.3g} s")
+
+            settling(0.0)
+            settled = settle(solver, setup.settle_s, dt, params, settling)
             settled["settle_wall_s"] = time.perf_counter() - began
             on_stage("simulating")
             summary.update(settled)

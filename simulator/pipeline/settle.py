@@ -95,14 +95,14 @@ def held_still(positions, velocities, block_of, spacing: float, grid, gravity) -
     return True
 
 
-def settle(solver, seconds: float, dt: float, params) -> dict:
+def settle(solver, seconds: float, dt: float, params, on_progress=lambda settled_s: None) -> dict:
     """Run `solver` for `seconds` in steps of `dt`, zeroing every velocity whenever the kinetic energy has fallen
     since the last look (every CHECK_STEPS steps), then zero them and set its clock back to step 0. Returns
     {"settled_s": the time run, "settle_steps", "quenches"}. The solver's observers are off meanwhile.
 
     Each look is also the run's divergence check (health.divergence): a quench would otherwise hide a step over
     its limit until the run (a fixed dt 6× the CFL limit settled into NaN densities that the run then carried).
-    Raises SimulationError, before anything is written."""
+    Raises SimulationError, before anything is written. on_progress(seconds settled so far): after each look."""
     steps = math.ceil(seconds / dt - 1e-9) if seconds > 0 else 0
     observers, solver.observers = solver.observers, None
     quenches, last, done = 0, 0.0, 0
@@ -122,6 +122,7 @@ def settle(solver, seconds: float, dt: float, params) -> dict:
                 quenches += 1
                 kinetic = 0.0
             last, previous = kinetic, diag
+            on_progress(done * dt)
         solver.stop()
         solver.steps_done = 0
     finally:

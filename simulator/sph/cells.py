@@ -32,3 +32,10 @@ def cell_of(x: wp.vec3, g: CellGrid) -> wp.vec3i:
 @wp.func
 def cell_index(c: wp.vec3i, g: CellGrid) -> int:
     return (c[0] * g.dims[1] + c[1]) * g.dims[2] + c[2]
+
+
+@wp.func
+def near_samples(xi: wp.vec3, g: CellGrid, near: wp.array(dtype=wp.uint8)) -> bool:
+    """Whether a walk over the wall samples from x_i (cells g of edge h) can find any: near holds a flag per cell
+    (wall_kernels.mark_cells_near_samples)."""
+    return near[cell_index(cell_of(xi, g), g)] != wp.uint8(0)

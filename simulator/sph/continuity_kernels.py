@@ -32,7 +32,7 @@ import functools
 import warp as wp
 
 from .approx import length_approx
-from .cells import CELL_REACH, CellGrid
+from .cells import CELL_REACH, CellGrid, near_samples
 from .fetch import vec3_at
 from .lanes import lane_sum
 from .sph_kernels import Constants, grad_w_spiky
@@ -77,6 +77,7 @@ def density_rate_kernel(method: str, lanes: int = 1):
                              first: wp.array(dtype=wp.int32), second: wp.array(dtype=wp.int32),
                              g: CellGrid, c: Constants, wall_x: wp.array(dtype=wp.vec3),
                              wall_start: wp.array(dtype=wp.int32), wall_grid: CellGrid,
+                             wall_near: wp.array(dtype=wp.uint8),
                              rho: wp.array(dtype=float), diffusion: wp.array(dtype=float), dt: float,
                              rho_new: wp.array(dtype=float)):
         t = wp.tid()
@@ -90,7 +91,9 @@ def density_rate_kernel(method: str, lanes: int = 1):
         own.total = 0.0
         fluid_rate = fluid_sum(own, xi, fluid, first, second, g, c, lane).total
         own.total = 0.0
-        wall_rate = wall_sum(own, xi, samples, wall_start, wall_start, wall_grid, c, lane).total
+        wall_rate = float(0.0)
+        if near_samples(xi, wall_grid, wall_near):  # far from every wall the walk would add nothing
+            wall_rate = wall_sum(own, xi, samples, wall_start, wall_start, wall_grid, c, lane).total
         rate = c.mass * fluid_rate + c.boundary_mass * wall_rate
         if wp.static(lanes > 1):
             rate = lane_sum(rate, wp.static(lanes))

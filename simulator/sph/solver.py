@@ -180,7 +180,7 @@ class Solver:
                       outputs=[self.contacts])
         if self.continuity:  # with the velocities after the kick (continuity_kernels.py says why)
             wp.launch(dk.density_rate_kernel(self.neighbors.name, lanes), dim=n * lanes, device=dev,
-                      inputs=[src.x, dst.v, *lists, g, c, *wall.ranges(), src.rho, self.diffusion, dt],
+                      inputs=[src.x, dst.v, *lists, g, c, *wall.ranges(), wall.near, src.rho, self.diffusion, dt],
                       outputs=[dst.rho])
         if self.observers is not None:
             self.observers.tick()

@@ -22,7 +22,7 @@ import functools
 import warp as wp
 
 from .approx import length_approx, sqrt_approx
-from .cells import CELL_REACH, CellGrid
+from .cells import CELL_REACH, CellGrid, near_samples
 from .fetch import float_at, vec3_at
 from .lanes import lane_sum, lane_sum_vec3
 from .walks import (
@@ -321,6 +321,7 @@ def acceleration_kernel(method: str, lanes: int = 1):
                              first: wp.array(dtype=wp.int32), second: wp.array(dtype=wp.int32), g: CellGrid,
                              c: Constants, wall_x: wp.array(dtype=wp.vec3), wall_rho: wp.array(dtype=float),
                              wall_start: wp.array(dtype=wp.int32), wall_grid: CellGrid,
+                             wall_near: wp.array(dtype=wp.uint8),
                              pressure_scale: wp.array(dtype=float), dt: float, diffusion: wp.array(dtype=float),
                              x_new: wp.array(dtype=wp.vec3), v_new: wp.array(dtype=wp.vec3)):
         t = wp.tid()
@@ -340,7 +341,8 @@ def acceleration_kernel(method: str, lanes: int = 1):
         wall.vi = own.vi
         wall.pi = own.pi
         wall.rhoi = own.rhoi
-        wall = wall_sums(wall, xi, samples, wall_start, wall_start, wall_grid, c, lane)
+        if near_samples(xi, wall_grid, wall_near):  # far from every wall the walk would add nothing
+            wall = wall_sums(wall, xi, samples, wall_start, wall_start, wall_grid, c, lane)
         if wp.static(lanes > 1):  # every lane gets the particle's sums; the first writes
             own.force = lane_sum_vec3(own.force, wp.static(lanes))
             own.diffused = lane_sum(own.diffused, wp.static(lanes))

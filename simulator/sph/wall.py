@@ -20,7 +20,8 @@ from .walks import WALL_REACH
 class WallSamples:
     """Solid voxels within h of a free voxel, as boundary particles at rest. x: (B,) centres sorted by cell [m];
     rho: (B,) their densities [kg/m³] after `update`; grid: their cells (edge h, walks.WALL_REACH); start: their
-    cell ranges there (cell c's samples from start[c] to start[c + 1])."""
+    cell ranges there (cell c's samples from start[c] to start[c + 1]); near: (cells,) uint8, 1 where a sample is
+    within reach of the cell (`wall_kernels.mark_cells_near_samples`)."""
 
     def __init__(self, field, cells, constants, h: float, device):
         self.device = device
@@ -50,6 +51,12 @@ class WallSamples:
         else:
             order.cell_start.zero_()
         self.start = order.cell_start  # cell c's samples from start[c] to start[c + 1] (walks.py)
+        # 1 B a cell of h: whether any sample is within reach of it, so that a particle far from every wall skips
+        # the walk over them (the same sums: none would be added)
+        cells_h = self.grid.dims[0] * self.grid.dims[1] * self.grid.dims[2]
+        self.near = wp.empty(cells_h, dtype=wp.uint8, device=device)
+        wp.launch(wk.mark_cells_near_samples, dim=cells_h, device=device, inputs=[self.start, self.grid],
+                  outputs=[self.near])
         self.rho_static = wp.empty(self.count, dtype=float, device=device)
         wp.launch(wk.compute_wall_static_density, dim=self.count, device=device, inputs=[self.x, field, constants],
                   outputs=[self.rho_static])
@@ -60,8 +67,8 @@ class WallSamples:
         return self.x, self.start, self.grid
 
     def with_density(self):
-        """(x, rho, start, grid): what the fluid's acceleration kernels take."""
-        return self.x, self.rho, self.start, self.grid
+        """(x, rho, start, grid, near): what the fluid's acceleration kernel takes."""
+        return self.x, self.rho, self.start, self.grid, self.near
 
     def update(self, fluid_x, neighbors, lanes: int = 1):
         """ρ_b of every sample for the fluid at fluid_x, found through `neighbors` (its lists are current);

@@ -11,7 +11,7 @@ import functools
 
 import warp as wp
 
-from .cells import CELL_REACH, CellGrid
+from .cells import CELL_REACH, CellGrid, cell_index
 from .collision_kernels import VoxelField, is_solid
 from .lanes import lane_sum
 from .sph_kernels import Constants, density_pair, w_density
@@ -80,6 +80,30 @@ def gather_wall_samples(f: VoxelField, pad: int, is_sample: wp.array(dtype=wp.in
     if is_sample[tid] == 1:
         v = padded_voxel(tid, f, pad)
         x[slot[tid]] = f.origin + wp.vec3(float(v[0]) + 0.5, float(v[1]) + 0.5, float(v[2]) + 0.5) * f.size
+
+
+@wp.kernel
+def mark_cells_near_samples(start: wp.array(dtype=wp.int32), g: CellGrid, near: wp.array(dtype=wp.uint8)):
+    """near[c] = 1 when a sample lies in wall cell c or one of its 26 neighbours (cells of edge h: every sample
+    within h of a point in c), else 0: a particle in a cell marked 0 would find no sample in its walk."""
+    c = wp.tid()
+    nz = g.dims[2]
+    ny = g.dims[1]
+    cx = c / (ny * nz)
+    cy = (c / nz) % ny
+    cz = c % nz
+    near[c] = wp.uint8(0)
+    for dx in range(-1, 2):
+        for dy in range(-1, 2):
+            x = cx + dx
+            y = cy + dy
+            if x >= 0 and x < g.dims[0] and y >= 0 and y < g.dims[1]:
+                low = wp.max(cz - 1, 0)
+                high = wp.min(cz + 1, nz - 1)
+                first = cell_index(wp.vec3i(x, y, low), g)
+                if start[cell_index(wp.vec3i(x, y, high), g) + 1] > start[first]:
+                    near[c] = wp.uint8(1)
+                    return
 
 
 @wp.kernel

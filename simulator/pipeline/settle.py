@@ -1,9 +1,9 @@
 """Still water's settling before t = 0 (issue 15's packing step): the seeded water relaxes under its own forces,
 its velocities zeroed whenever its kinetic energy falls (a quench), and the run starts from where it came to rest.
 
-Why: a cubic lattice under pressure is not a stable arrangement of SPH particles (central pair forces give it no
-stiffness against shear), so still water seeded on one rearranges by itself, deepest first, where the pressure is
-highest: in the rocker-arm tank at 0.005 the bottom four layers moved 0.1-0.3 spacings within 0.1 s at up to
+Why: a cubic lattice under pressure is not a stable arrangement of SPH particles (likely because central pair
+forces give a simple cubic lattice no stiffness against shear; the runs show the effect, not the reason), so still
+water seeded on one rearranges by itself, deepest first, where the pressure is highest: in the rocker-arm tank at 0.005 the bottom four layers moved 0.1-0.3 spacings within 0.1 s at up to
 0.057 m/s, over issue 15's bound of 0.05 √(gH) (benchmarks/README.md "Settling"). Letting that happen before the
 run, and taking out the energy it releases, leaves water that starts still. A quench at the kinetic energy's peaks
 takes the energy out at the moment the particles pass their new equilibrium (the FIRE idea, globally), where a

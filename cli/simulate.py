@@ -90,10 +90,14 @@ def scene_command(scene_path, output, end_time, device, neighbors, collision, ca
         click.echo(f"frame {info['frame']}/{info['frames']}: t = {info['time']:.4g} of {info['end']:.4g} s, "
                    f"{info['steps_per_s']:.0f} steps/s, {elapsed:.0f} s elapsed, ~{eta:.0f} s left", err=True)
 
+    stages = set()
+
     def on_stage(text):
         bar.set_description_str(text)
-        if not (quiet or terminal) and text.startswith("settling") and ": 0 of " in text:
+        stage = text.split(":")[0]
+        if not (quiet or terminal) and stage.startswith("settling") and stage not in stages:
             click.echo(text, err=True)  # a log sees the settling start (it is not a frame), not its ticks
+        stages.add(stage)
 
     with user_errors():
         if overwrite and resume:

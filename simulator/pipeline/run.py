@@ -90,7 +90,7 @@ def prepare(scene_path, *, device=None, neighbors=None, collision=None, cache_di
     upper = grid.upper
     solid_packed = grid.solid_packed()
     settle_s = settle_time(scene.time["settle"], positions, velocities, block_of, scene.particle_spacing, grid,
-                           params.gravity) if len(positions) else 0.0
+                           params.gravity)
     if settle_s / params.dt > MAX_STEPS:
         raise SceneError(f"settling the still water for {settle_s:.3g} s ([time] settle) in steps of dt = "
                          f"{params.dt:.3g} s is {settle_s / params.dt:.3g} steps, more than {MAX_STEPS:.0e}; "
@@ -118,6 +118,22 @@ def prepare(scene_path, *, device=None, neighbors=None, collision=None, cache_di
     dt = params.frame_dt / substeps
     attach_observers(solver, observe.plan_for_scene(scene, grid, dt, substeps), grid)
     return Setup(scene, grid, outcome, params, solver, removed, dt, substeps, flows, settle_s)
+
+
+def settle_with_progress(setup: Setup, on_stage) -> dict:
+    """settle.settle on the setup's solver, the stage's text telling how far (at most twice a second); its dict
+    with the wall time it took (`settle_wall_s`)."""
+    began, shown = time.perf_counter(), [0.0]
+
+    def progress(done_s):
+        now = time.perf_counter()
+        if done_s == 0.0 or now - shown[0] >= 0.5:
+            shown[0] = now
+            on_stage(f"settling the still water before t = 0: {done_s:.3g} of {setup.settle_s:.3g} s")
+
+    progress(0.0)
+    settled = settle(setup.solver, setup.settle_s, setup.dt, setup.params, progress)
+    return dict(settled, settle_wall_s=time.perf_counter() - began)
 
 
 def check_particle_memory(count: int, device) -> None:
@@ -249,17 +265,7 @@ def _run_scene(scene, out: Path, end_time, device, neighbors, collision, cache_d
     else:
         first_frame = 1
         if setup.settle_s > 0:  # before t = 0: frame 0 is the settled state, a resumed run never settles again
-            began, shown = time.perf_counter(), [0.0]
-
-            def settling(done_s):  # the stage's text, at most twice a second
-                now = time.perf_counter()
-                if done_s == 0.0 or now - shown[0] >= 0.5:
-                    shown[0] = now
-                    on_stage(f"settling the still water before t = 0: {done_s:.3g} of {setup.settle_s:.3g} s")
-
-            settling(0.0)
-            settled = settle(solver, setup.settle_s, dt, params, settling)
-            settled["settle_wall_s"] = time.perf_counter() - began
+            settled = settle_with_progress(setup, on_stage)
             on_stage("simulating")
             summary.update(settled)
             attributes["settled"] = settled

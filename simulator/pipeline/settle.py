@@ -37,12 +37,14 @@ CHECK_STEPS = 10
 
 
 def settle_time(setting, positions, velocities, block_of, spacing: float, grid, gravity) -> float:
-    """Seconds to settle before t = 0: `setting` when it is a number, else ("auto") `settle_periods` √(H/g) when
-    `held_still` says the seeded water is a tank's, 0 otherwise."""
+    """Seconds to settle before t = 0: none without seeded water (an emitter's scene starts empty); `setting` when
+    it is a number, else ("auto") `settle_periods` √(H/g) when `held_still` says the seeded water is a tank's."""
+    if len(positions) == 0:
+        return 0.0
     if setting != "auto":
         return float(setting)
     g = float(np.linalg.norm(gravity))
-    if len(positions) == 0 or g == 0.0 or not held_still(positions, velocities, block_of, spacing, grid, gravity):
+    if g == 0.0 or not held_still(positions, velocities, block_of, spacing, grid, gravity):
         return 0.0
     up = -np.asarray(gravity, float) / g
     heights = np.asarray(positions, float) @ up

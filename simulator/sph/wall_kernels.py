@@ -15,7 +15,7 @@ from .cells import CELL_REACH, CellGrid, cell_index
 from .collision_kernels import VoxelField, is_solid
 from .lanes import lane_sum
 from .sph_kernels import Constants, density_pair, w_density
-from .walks import generated_kernel, lane_walk, points_of
+from .walks import WALL_REACH, generated_kernel, lane_walk, points_of
 
 
 @wp.func
@@ -84,8 +84,8 @@ def gather_wall_samples(f: VoxelField, pad: int, is_sample: wp.array(dtype=wp.in
 
 @wp.kernel
 def mark_cells_near_samples(start: wp.array(dtype=wp.int32), g: CellGrid, near: wp.array(dtype=wp.uint8)):
-    """near[c] = 1 when a sample lies in wall cell c or one of its 26 neighbours (cells of edge h: every sample
-    within h of a point in c), else 0: a particle in a cell marked 0 would find no sample in its walk."""
+    """near[c] = 1 when a sample lies within WALL_REACH cells of wall cell c (its 26 neighbours: the cells a walk
+    from a point in c visits), else 0: a particle in a cell marked 0 would find no sample in its walk."""
     c = wp.tid()
     nz = g.dims[2]
     ny = g.dims[1]
@@ -93,13 +93,13 @@ def mark_cells_near_samples(start: wp.array(dtype=wp.int32), g: CellGrid, near: 
     cy = (c / nz) % ny
     cz = c % nz
     near[c] = wp.uint8(0)
-    for dx in range(-1, 2):
-        for dy in range(-1, 2):
+    for dx in range(-wp.static(WALL_REACH), wp.static(WALL_REACH) + 1):
+        for dy in range(-wp.static(WALL_REACH), wp.static(WALL_REACH) + 1):
             x = cx + dx
             y = cy + dy
             if x >= 0 and x < g.dims[0] and y >= 0 and y < g.dims[1]:
-                low = wp.max(cz - 1, 0)
-                high = wp.min(cz + 1, nz - 1)
+                low = wp.max(cz - wp.static(WALL_REACH), 0)
+                high = wp.min(cz + wp.static(WALL_REACH), nz - 1)
                 first = cell_index(wp.vec3i(x, y, low), g)
                 if start[cell_index(wp.vec3i(x, y, high), g) + 1] > start[first]:
                     near[c] = wp.uint8(1)

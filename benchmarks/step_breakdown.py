@@ -11,6 +11,8 @@ count per pair and step, as DualSPHysics and TNL::SPH figures count them).
     python benchmarks/step_breakdown.py --device cuda --sizes 1,16,64
     python benchmarks/step_breakdown.py --device cuda --smoothing-ratio 4      # support 4 spacings, as DualSPHysics
     python benchmarks/step_breakdown.py --device cuda --fast-math --max-registers 64   # compiler options' worth
+    python benchmarks/step_breakdown.py --device cuda --scene scenes/lobovsky_dam_break.toml \
+        --set scene.particle_spacing=0.0025 --set scene.voxel_size=0.0025      # any scene, as `simulate --set`
 
 Writes benchmarks/results/step-breakdown-<device>.json and prints a table per size.
 """
@@ -53,7 +55,8 @@ def with_smoothing_ratio(text: str, ratio: float) -> str:
     return text + f"\n[physics]\nsmoothing_ratio = {ratio}\n"
 
 
-def breakdown(scene: Path, device: str, steps: int, cache: Path) -> dict:
+def breakdown(scene, device: str, steps: int, cache: Path) -> dict:
+    """scene: a path or a loaded Scene (--scene with --set)."""
     setup = prepare(scene, device=device, cache_directory=cache)
     solver, dt = setup.solver, setup.dt
     solver.advance(20, dt)  # compile, capture the graph
@@ -92,6 +95,10 @@ def main():
     parser.add_argument("--smoothing-ratio", type=float, default=None, help="h over the spacing (default: the scene's, 2)")
     parser.add_argument("--fast-math", action="store_true", help="compile the neighbour kernels with fast math")
     parser.add_argument("--max-registers", type=int, default=None, help="cap the neighbour kernels' registers")
+    parser.add_argument("--scene", type=Path, default=None,
+                        help="break down this scene instead of dragon_box scaled (--sizes ignored)")
+    parser.add_argument("--set", dest="settings", action="append", default=[], metavar="KEY=VALUE",
+                        help="with --scene: a scene override, as simulate's --set (repeatable)")
     parser.add_argument("--lanes", type=int, default=None,
                         help="threads a particle in the neighbour passes (simulator/sph/lanes.py; default: its choice)")
     args = parser.parse_args()
@@ -112,11 +119,21 @@ def main():
     device = wp.get_device(args.device).alias
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
-        for size in (float(s) for s in args.sizes.split(",")):
-            scene = scaled_scene(Path(tmp), size)
-            if args.smoothing_ratio is not None:
-                scene.write_text(with_smoothing_ratio(scene.read_text(), args.smoothing_ratio))
-            row = dict(breakdown(scene, device, args.steps, Path(tmp) / "cache"), size=size)
+        for size in [None] if args.scene else (float(s) for s in args.sizes.split(",")):
+            if args.scene:
+                from cli.common import parse_settings
+                from simulator.config import load_scene
+
+                overrides = parse_settings(args.settings)
+                if args.smoothing_ratio is not None:
+                    overrides["physics.smoothing_ratio"] = args.smoothing_ratio
+                scene = load_scene(args.scene, overrides=overrides)
+            else:
+                scene = scaled_scene(Path(tmp), size)
+                if args.smoothing_ratio is not None:
+                    scene.write_text(with_smoothing_ratio(scene.read_text(), args.smoothing_ratio))
+            row = dict(breakdown(scene, device, args.steps, Path(tmp) / "cache"), size=size,
+                       scene=str(args.scene) if args.scene else "dragon_box", settings=args.settings)
             rows.append(row)
             print(f"{row['particles']:,} particles, {row['mean_neighbours']:.1f} neighbours: graph step "
                   f"{row['graph_ms_per_step']:.3f} ms, plain {row['plain_ms_per_step']:.3f} ms, kernels "
@@ -129,7 +146,8 @@ def main():
     report = {"device": device, "card": dev.name, "host": platform.node(), "warp": wp.__version__,
               "date": time.strftime("%Y-%m-%d"), "command": "python benchmarks/step_breakdown.py " + " ".join(
                   f"--{k.replace('_', '-')}" + ("" if v is True else f" {v}") for k, v in vars(args).items()
-                  if v not in (None, False) and k != "out"),
+                  if v not in (None, False, []) and k not in ("out", "settings")) + "".join(
+                  f" --set {item}" for item in args.settings),
               "kernel_settings": settings, "lanes": args.lanes,
               "rows": rows}
     out = args.out or ROOT / f"benchmarks/results/step-breakdown-{device.split(':')[0]}.json"

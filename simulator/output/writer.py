@@ -34,6 +34,8 @@ import numpy as np
 
 from foundation.errors import OptionError, ResourceError
 
+from .chunks import frame_chunks, write_frame
+
 #: bytes a frame takes per particle before compression (position, velocity: 12; density, pressure, order: 4)
 FRAME_BYTES_PER_PARTICLE = 36
 #: what a frame's append may need beyond its data (HDF5 chunk records, the observables, the XDMF sidecar's growth)
@@ -100,7 +102,8 @@ class TrajectoryWriter:
 
     @staticmethod
     def _series(group, shape, dtype):
-        chunk = (1, *shape) if shape else (256,)
+        # a frame's row in chunks of PARTICLES_PER_CHUNK particles, deflated on every core (chunks.py)
+        chunk = frame_chunks(shape[0], shape[1:]) if shape else (256,)
         group.create_dataset("value", shape=(0, *shape), maxshape=(None, *shape), dtype=dtype, chunks=chunk,
                              compression="gzip" if shape else None, compression_opts=1 if shape else None,
                              shuffle=bool(shape))
@@ -137,7 +140,7 @@ class TrajectoryWriter:
                 for key, item in (("value", frame_value), ("time", time), ("step", step)):
                     dataset = f[f"{group}/{key}"]
                     dataset.resize(self.frames + 1, axis=0)
-                    dataset[self.frames] = item
+                    write_frame(dataset, self.frames, item)
             self._append_samples(f, samples or {}, dt)
             times = f["particles/fluid/position/time"][:]
             obstacles = [(name, len(g["vertices"]), len(g["triangles"])) for name, g in f.get("obstacles", {}).items()]

@@ -2,7 +2,7 @@
 a frame one chunk, as before simulator/output/chunks.py) against chunks deflated on every core.
 
     python benchmarks/frame_write.py --sizes 0.25,2                 # millions of particles
-    python benchmarks/frame_write.py --sizes 1.728,13.824 --out benchmarks/results/frame-write-<host>.json
+    python benchmarks/frame_write.py --sizes 1.728,13.824 --out benchmarks/results/frame-write/<host>.json
 
 The frame is a dam break's: positions on a lattice with a little noise, velocities of a flow, densities near ρ0
 (random bytes would compress less, a still lattice more). Times are the best of --repeats appends each. Prints a
@@ -80,7 +80,7 @@ def main():
                                                                          if v is not None and k != "out"),
               "host": platform.node(), "cores": os.cpu_count(), "machine": platform.machine(),
               "date": time.strftime("%Y-%m-%d"), "rows": rows}
-    out = args.out or ROOT / f"benchmarks/results/frame-write-{platform.machine()}-{os.cpu_count()}cores.json"
+    out = args.out or ROOT / f"benchmarks/results/frame-write/frame-write-{platform.machine()}-{os.cpu_count()}cores.json"
     out.write_text(json.dumps(report, indent=2) + "\n")
     print(f"wrote {out}")
 

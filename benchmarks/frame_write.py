@@ -20,16 +20,15 @@ import time
 from pathlib import Path
 
 import numpy as np
+from common import ROOT  # first: puts the repository on sys.path
 
-from common import ROOT  # noqa: F401  (puts the repository on sys.path)
-
-from simulator.output import chunks  # noqa: E402
-from simulator.output.writer import OBSERVABLES, TrajectoryWriter  # noqa: E402
+from simulator.output import chunks
+from simulator.output.writer import OBSERVABLES, TrajectoryWriter
 
 
 def dam_break_frame(n: int, seed: int = 0):
     rng = np.random.default_rng(seed)
-    side = int(round((n / 2) ** (1 / 3)))
+    side = round((n / 2) ** (1 / 3))
     i = np.arange(n)
     lattice = np.stack([i % (2 * side), (i // (2 * side)) % side, i // (2 * side * side)], axis=1)
     x = ((lattice + 0.5 + rng.normal(scale=0.05, size=(n, 3))) * 0.0025).astype(np.float32)
@@ -65,7 +64,7 @@ def main():
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         for size in (float(s) for s in args.sizes.split(",")):
-            n = int(round(size * 1e6))
+            n = round(size * 1e6)
             row = {"particles": n}
             for label, own in (("hdf5_filters_s", True), ("pool_s", False)):
                 path = Path(tmp) / f"{label}.h5"

@@ -90,6 +90,7 @@ def main():
     from simulator.sph import continuity_kernels, sph_kernels, wall_kernels
 
     kernels = {"acceleration": sph_kernels.acceleration_kernel(args.method, args.lanes),
+               "acceleration_collide": sph_kernels.acceleration_kernel(args.method, args.lanes, True),
                "density_rate": continuity_kernels.density_rate_kernel(args.method, args.lanes),
                "wall_density": wall_kernels.wall_density_kernel(args.method, args.lanes)}
     rows = []

@@ -11,6 +11,7 @@ count per pair and step, as DualSPHysics and TNL::SPH figures count them).
     python benchmarks/step_breakdown.py --device cuda --sizes 1,16,64
     python benchmarks/step_breakdown.py --device cuda --smoothing-ratio 4      # support 4 spacings, as DualSPHysics
     python benchmarks/step_breakdown.py --device cuda --fast-math --max-registers 64   # compiler options' worth
+    python benchmarks/step_breakdown.py --device cuda --after 0.6                  # the flow's step, not the start's
     python benchmarks/step_breakdown.py --device cuda --scene scenes/lobovsky_dam_break.toml \
         --set scene.particle_spacing=0.0025 --set scene.voxel_size=0.0025      # any scene, as `simulate --set`
 
@@ -55,11 +56,15 @@ def with_smoothing_ratio(text: str, ratio: float) -> str:
     return text + f"\n[physics]\nsmoothing_ratio = {ratio}\n"
 
 
-def breakdown(scene, device: str, steps: int, cache: Path) -> dict:
-    """scene: a path or a loaded Scene (--scene with --set)."""
+def breakdown(scene, device: str, steps: int, cache: Path, after: float = 0.0) -> dict:
+    """scene: a path or a loaded Scene (--scene with --set); after: simulated seconds run before the timing (the
+    flow's state then, not the start's: dragon_box's column is in free fall, touching no wall, for its first 0.3 s)."""
     setup = prepare(scene, device=device, cache_directory=cache)
     solver, dt = setup.solver, setup.dt
-    solver.advance(20, dt)  # compile, capture the graph
+    ahead = int(round(after / dt))
+    for _ in range(ahead // 1000):  # in frames' worth, as a run advances (the gradient measured between)
+        solver.advance(1000, dt)
+    solver.advance(ahead % 1000 + 20, dt)  # compile, capture the graph
     wp.synchronize_device(device)
     start = time.perf_counter()
     solver.advance(steps, dt)
@@ -83,6 +88,7 @@ def breakdown(scene, device: str, steps: int, cache: Path) -> dict:
     device_ms = sum(k["ms_per_step"] for k in kernels)
     model = getattr(solver, "model", solver)  # gpu_walks.sh runs this script in ab08b2c's tree too: no Model there
     return {"particles": solver.n, "wall_samples": model.wall.count, "h_over_spacing": setup.params.h / setup.params.spacing,
+            "after_s": ahead * dt, "max_speed_then": solver.diagnostics()["max_speed"],
             "mean_neighbours": neighbours, "graph_ms_per_step": graph_ms, "plain_ms_per_step": plain_ms,
             "kernel_ms_per_step": device_ms, "launches_per_step": sum(k["launches_per_step"] for k in kernels),
             "pairs_per_s": solver.n * neighbours / (graph_ms * 1e-3),
@@ -95,6 +101,8 @@ def main():
     parser.add_argument("--smoothing-ratio", type=float, default=None, help="h over the spacing (default: the scene's, 2)")
     parser.add_argument("--fast-math", action="store_true", help="compile the neighbour kernels with fast math")
     parser.add_argument("--max-registers", type=int, default=None, help="cap the neighbour kernels' registers")
+    parser.add_argument("--after", type=float, default=0.0,
+                        help="simulated seconds to run before timing (default 0: the start's state)")
     parser.add_argument("--scene", type=Path, default=None,
                         help="break down this scene instead of dragon_box scaled (--sizes ignored)")
     parser.add_argument("--set", dest="settings", action="append", default=[], metavar="KEY=VALUE",
@@ -132,10 +140,10 @@ def main():
                 scene = scaled_scene(Path(tmp), size)
                 if args.smoothing_ratio is not None:
                     scene.write_text(with_smoothing_ratio(scene.read_text(), args.smoothing_ratio))
-            row = dict(breakdown(scene, device, args.steps, Path(tmp) / "cache"), size=size,
+            row = dict(breakdown(scene, device, args.steps, Path(tmp) / "cache", args.after), size=size,
                        scene=str(args.scene) if args.scene else "dragon_box", settings=args.settings)
             rows.append(row)
-            print(f"{row['particles']:,} particles, {row['mean_neighbours']:.1f} neighbours: graph step "
+            print(f"{row['particles']:,} particles after {row['after_s']:.2f} s, {row['mean_neighbours']:.1f} neighbours: graph step "
                   f"{row['graph_ms_per_step']:.3f} ms, plain {row['plain_ms_per_step']:.3f} ms, kernels "
                   f"{row['kernel_ms_per_step']:.3f} ms in {row['launches_per_step']:.0f} launches; "
                   f"{row['pairs_per_s']:.3g} pairs/s, {row['particle_steps_per_s']:.3g} particle-steps/s")

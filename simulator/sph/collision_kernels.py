@@ -140,22 +140,21 @@ def nearest_free_centre(p: wp.vec3d, f: VoxelField) -> wp.vec4d:
     return found
 
 
-@wp.kernel
-def collide(x_prev: wp.array(dtype=wp.vec3), x: wp.array(dtype=wp.vec3), v: wp.array(dtype=wp.vec3), dt: float,
-            f: VoxelField, counters: wp.array(dtype=wp.int32)):
-    """Swept collision of particle tid: stop at the first solid voxel between its previous and new position, slide
-    along the wall (eqs. 9-11); never leaves a particle inside a solid voxel. counters: [wall contacts, particles
-    rescued from a solid voxel].
+@wp.func
+def swept_collision(x_prev: wp.vec3, x: wp.vec3, v: wp.vec3, dt: float, f: VoxelField,
+                    counters: wp.array(dtype=wp.int32)):
+    """Swept collision of a particle that stepped from x_prev to x with velocity v: stop at the first solid voxel
+    between the two, slide along the wall (eqs. 9-11). Returns its position and velocity after it, never inside a
+    solid voxel. counters: [wall contacts, particles rescued from a solid voxel].
 
     The rescue: a particle that starts the step in a solid voxel is moved to the nearest free voxel centre, at rest,
-    and counted. No path of this kernel should put it there (each ends in a voxel the march or `solid_at` found
+    and counted. No path of this function should put it there (each ends in a voxel the march or `solid_at` found
     free), yet the GPU runs of dragon_box at voxel sizes of ½ and ¼ spacing left one particle on a solid voxel's
     face for the rest of the run (issue 4; the cause is not found): stuck there, a particle would stay for good, so
     it is counted and put back instead. The nearest free centre is not checked for a path to it: inside a wall one
     voxel thick it may lie on the far side."""
-    i = wp.tid()
-    p0 = to_voxel_space(x_prev[i], f)
-    p1 = to_voxel_space(x[i], f)
+    p0 = to_voxel_space(x_prev, f)
+    p1 = to_voxel_space(x, f)
     hit = first_solid_along(p0, p1, f)
     start = wp.vec3i(int(wp.floor(p0[0])), int(wp.floor(p0[1])), int(wp.floor(p0[2])))
     if hit[0] == wp.float64(0.0) and wp.vec3i(int(hit[1]), int(hit[2]), int(hit[3])) == start:
@@ -163,19 +162,15 @@ def collide(x_prev: wp.array(dtype=wp.vec3), x: wp.array(dtype=wp.vec3), v: wp.a
         wp.atomic_add(counters, 1, 1)
         free = nearest_free_centre(p0, f)
         if free[3] > wp.float64(0.0):
-            x[i] = wp.vec3(f.origin_d + wp.vec3d(free[0], free[1], free[2]) * f.size_d)
-        else:
-            x[i] = x_prev[i]  # buried deeper than the search: left where it is, and counted every step
-        v[i] = wp.vec3(0.0)
-        return
+            return wp.vec3(f.origin_d + wp.vec3d(free[0], free[1], free[2]) * f.size_d), wp.vec3(0.0)
+        return x_prev, wp.vec3(0.0)  # buried deeper than the search: left where it is, and counted every step
     if hit[0] > wp.float64(1.0):
         if is_solid(f, int(wp.floor(p1[0])), int(wp.floor(p1[1])), int(wp.floor(p1[2]))):
             # the march found the segment free but its end is solid: cannot happen in exact arithmetic; counted
             # with the rescues and undone (the start is free)
             wp.atomic_add(counters, 1, 1)
-            x[i] = x_prev[i]
-            v[i] = wp.vec3(0.0)
-        return
+            return x_prev, wp.vec3(0.0)
+        return x, v
     wp.atomic_add(counters, 0, 1)
     cell = wp.vec3i(int(hit[1]), int(hit[2]), int(hit[3]))
     entry = p0 + (p1 - p0) * hit[0]
@@ -184,8 +179,7 @@ def collide(x_prev: wp.array(dtype=wp.vec3), x: wp.array(dtype=wp.vec3), v: wp.a
         # a symmetric neighbourhood: fall back to the direction of the step
         n = wp.vec3(p1 - p0)
     n_hat = wp.normalize(n)
-    vi = v[i]
-    v_slide = vi - n_hat * wp.dot(vi, n_hat)  # eq. 10
+    v_slide = v - n_hat * wp.dot(v, n_hat)  # eq. 10
     q1 = p0 + wp.vec3d(v_slide) * (wp.float64(dt) * f.inv_size_d)  # eq. 11, in voxel space
     again = first_solid_along(p0, q1, f)
     if again[0] <= wp.float64(1.0):
@@ -197,10 +191,19 @@ def collide(x_prev: wp.array(dtype=wp.vec3), x: wp.array(dtype=wp.vec3), v: wp.a
         v_slide = wp.vec3((q1 - p0) * (f.size_d / wp.float64(dt)))
     final = wp.vec3(f.origin_d + q1 * f.size_d)
     if solid_at(final, f):
-        final = x_prev[i]  # rounding to float32 put it on a solid face: the previous position is free
-        v_slide = wp.vec3(0.0)
-    x[i] = final
-    v[i] = v_slide
+        return x_prev, wp.vec3(0.0)  # rounding to float32 put it on a solid face: the previous position is free
+    return final, v_slide
+
+
+@wp.kernel
+def collide(x_prev: wp.array(dtype=wp.vec3), x: wp.array(dtype=wp.vec3), v: wp.array(dtype=wp.vec3), dt: float,
+            f: VoxelField, counters: wp.array(dtype=wp.int32)):
+    """`swept_collision` of particle tid, in place (the acceleration pass does it itself when nothing comes between
+    them: sph_kernels.acceleration_kernel)."""
+    i = wp.tid()
+    x_out, v_out = swept_collision(x_prev[i], x[i], v[i], dt, f, counters)
+    x[i] = x_out
+    v[i] = v_out
 
 
 @wp.kernel

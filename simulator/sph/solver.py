@@ -165,14 +165,16 @@ class Solver:
             self.observers.sample(src.x, src.v, src.rho, self.neighbors, self.gradient.scale)
         lists = self.neighbors.arrays()
         lanes = lanes_for(n, dev)
-        wp.launch(sk.acceleration_kernel(self.neighbors.name, lanes), dim=n * lanes, device=dev,
-                  inputs=[src.x, src.v, src.rho, *lists, g, c, *wall.with_density(), self.gradient.scale, dt],
-                  outputs=[self.diffusion, dst.x, dst.v])
+        # the swept collision inside the acceleration pass, unless an inlet's velocities come between them
+        fused = self.collision == "swept" and self.inlets is None
+        wp.launch(sk.acceleration_kernel(self.neighbors.name, lanes, fused), dim=n * lanes, device=dev,
+                  inputs=[src.x, src.v, src.rho, *lists, g, c, *wall.with_density(), self.gradient.scale, dt, m.field],
+                  outputs=[self.diffusion, dst.x, dst.v, self.contacts])
         if self.inlets is not None:
             wp.launch(ik.impose_inflow, dim=n, device=dev,
                       inputs=[src.x, src.ids, self.inlets, 0.5 * m.params.spacing, dt, c, self.inlet_of],
                       outputs=[dst.x, dst.v, self.inlet_work, self.inlet_held])
-        if self.collision == "swept":
+        if self.collision == "swept" and not fused:
             wp.launch(ck.collide, dim=n, device=dev, inputs=[src.x, dst.x, dst.v, dt, m.field],
                       outputs=[self.contacts])
         elif self.collision == "point":
@@ -284,7 +286,7 @@ class Solver:
 
     def diagnostics(self) -> dict:
         """Frame diagnostics of the current state; resets the counters of wall contacts and of particles the
-        collision found in a solid voxel and moved out (`rescued`, collision_kernels.collide) since the last call.
+        collision found in a solid voxel and moved out (`rescued`, collision_kernels.swept_collision) since the last call.
         The energies [J] (energy_kernels.py): kinetic, potential above the domain's floor, elastic (the fluid's
         and the wall samples', theirs from the densities of the last step's start)."""
         m = self.model

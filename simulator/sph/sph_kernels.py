@@ -23,6 +23,7 @@ import warp as wp
 
 from .approx import length_approx, sqrt_approx
 from .cells import CELL_REACH, CellGrid, near_samples
+from .collision_kernels import VoxelField, swept_collision
 from .fetch import float_at, vec3_at
 from .lanes import lane_sum, lane_sum_vec3
 from .walks import (
@@ -301,8 +302,14 @@ def shift_direction(crowding: wp.vec3, divergence: float, wall_crowding: wp.vec3
     return crowding * volume + wall_crowding
 
 
+#: registers a thread of the acceleration pass with the collision inside may take on CUDA (None: the compiler's
+#: choice). The collision's march wants 118 and a stack frame (benchmarks/kernel_resources.py), which would halve
+#: the walk's occupancy for a path few particles take; capped at the walk's own 64, its rare path spills instead.
+FUSED_MAX_REGISTERS = 64
+
+
 @functools.cache
-def acceleration_kernel(method: str, lanes: int = 1):
+def acceleration_kernel(method: str, lanes: int = 1, collide: bool = False):
     """Eq. 2 with the sign note: a = g + (F_pressure + F_viscosity) / ρ + the walls' push, and the step it makes:
     symplectic Euler, v' = v + a dt, x' = x + v' dt (the collision corrects both next); with particle shifting on
     (c.shifting > 0) x' also moves by −A (h/2) |v'| dt ∇C (`shift_direction`; Lind et al. 2012, DualSPHysics'
@@ -312,18 +319,23 @@ def acceleration_kernel(method: str, lanes: int = 1):
 
     Why the step is here, not a kernel of its own: a and ∇C never leave the thread (12-24 B a particle less, and
     one launch and pass less a step). With `lanes` > 1 (lanes.py) that many threads share a particle: launched
-    over n × lanes threads, each walks its share of the columns, and the particle's first lane writes."""
+    over n × lanes threads, each walks its share of the columns, and the particle's first lane writes.
+
+    collide: the swept collision (collision_kernels.swept_collision) on the step before it is written, where
+    nothing comes between them (no inlet): one launch and a pass over x, x' and v' less a step."""
     fluid_sums = lane_walk(fluid_force_pair, method, CELL_REACH, lanes)
     wall_sums = lane_walk(wall_push_pair, "sorted", WALL_REACH, lanes)
+    settings = {"cuda_max_registers": FUSED_MAX_REGISTERS} if collide and FUSED_MAX_REGISTERS else {}
 
-    @generated_kernel
+    @functools.partial(generated_kernel, **settings)
     def compute_acceleration(x: wp.array(dtype=wp.vec3), v: wp.array(dtype=wp.vec3), rho: wp.array(dtype=float),
                              first: wp.array(dtype=wp.int32), second: wp.array(dtype=wp.int32), g: CellGrid,
                              c: Constants, wall_x: wp.array(dtype=wp.vec3), wall_rho: wp.array(dtype=float),
                              wall_start: wp.array(dtype=wp.int32), wall_grid: CellGrid,
                              wall_near: wp.array(dtype=wp.uint8),
-                             pressure_scale: wp.array(dtype=float), dt: float, diffusion: wp.array(dtype=float),
-                             x_new: wp.array(dtype=wp.vec3), v_new: wp.array(dtype=wp.vec3)):
+                             pressure_scale: wp.array(dtype=float), dt: float, field: VoxelField,
+                             diffusion: wp.array(dtype=float), x_new: wp.array(dtype=wp.vec3),
+                             v_new: wp.array(dtype=wp.vec3), contacts: wp.array(dtype=wp.int32)):
         t = wp.tid()
         i = t // wp.static(lanes)
         lane = t - i * wp.static(lanes)
@@ -361,12 +373,14 @@ def acceleration_kernel(method: str, lanes: int = 1):
         if c.diffusion > 0.0:
             diffusion[i] = own.diffused
         vi = own.vi + a * dt
-        v_new[i] = vi
+        xn = xi + vi * dt
         if c.shifting > 0.0:
             shift = shift_direction(own.crowding, own.divergence, wall.crowding * wall_volume,
                                     wall.divergence * wall_volume, c, own.scale)
-            x_new[i] = xi + vi * dt - shift * (c.shifting * c.av_h * wp.length(vi) * dt)
-        else:
-            x_new[i] = xi + vi * dt
+            xn = xn - shift * (c.shifting * c.av_h * wp.length(vi) * dt)
+        if wp.static(collide):
+            xn, vi = swept_collision(xi, xn, vi, dt, field, contacts)
+        v_new[i] = vi
+        x_new[i] = xn
 
     return compute_acceleration

@@ -103,9 +103,10 @@ def gap_in_cells(q: float, cell: int, own: int) -> float:
     return 0.0
 
 
-def generated_kernel(function):
-    """wp.kernel for a kernel made by a factory: a module of its own (module docstring), with KERNEL_SETTINGS."""
-    return wp.kernel(function, module="unique", **KERNEL_SETTINGS)
+def generated_kernel(function, **settings):
+    """wp.kernel for a kernel made by a factory: a module of its own (module docstring), with the kernel's own
+    `settings` (wp.kernel's keywords) and KERNEL_SETTINGS over them."""
+    return wp.kernel(function, module="unique", **{**settings, **KERNEL_SETTINGS})
 
 
 @functools.cache

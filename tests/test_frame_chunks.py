@@ -66,3 +66,27 @@ def test_other_layouts_are_written_the_usual_way(tmp_path):
         chunks.write_frame(whole, 1, x)
         chunks.write_frame(plain, 1, x)
         assert np.array_equal(whole[1], x) and np.array_equal(plain[1], x)
+
+
+def test_a_forked_child_deflates_with_threads_of_its_own(tmp_path, small_chunks):
+    """A batch's worker forked after the parent wrote frames: the parent's pool threads are not in the child."""
+    import multiprocessing
+
+    x = frame(2_500, 6)[0]
+    with h5py.File(tmp_path / "parent.h5", "w") as f:  # the parent's pool starts here
+        f.create_dataset("x", shape=(1, 2_500, 3), dtype=np.float32, chunks=(1, 1_000, 3), compression="gzip",
+                         compression_opts=1, shuffle=True)
+        chunks.write_frame(f["x"], 0, x)
+    child = multiprocessing.get_context("fork").Process(target=_write_in_child, args=(tmp_path / "child.h5", x))
+    child.start()
+    child.join(timeout=60)
+    assert child.exitcode == 0, f"the forked child's write hung or failed (exit code {child.exitcode})"
+    with h5py.File(tmp_path / "child.h5") as f:
+        assert np.array_equal(f["x"][0], x)
+
+
+def _write_in_child(path, x):
+    with h5py.File(path, "w") as f:
+        f.create_dataset("x", shape=(1, len(x), 3), dtype=np.float32, chunks=(1, 1_000, 3), compression="gzip",
+                         compression_opts=1, shuffle=True)
+        chunks.write_frame(f["x"], 0, x)

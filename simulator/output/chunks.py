@@ -21,6 +21,7 @@ import numpy as np
 PARTICLES_PER_CHUNK = 1 << 16
 
 _pool: ThreadPoolExecutor | None = None
+_pool_pid = None  # the process that made it: a forked child (a batch's worker) has none of its threads
 
 
 def frame_chunks(n: int, tail: tuple) -> tuple:
@@ -46,7 +47,7 @@ def _direct(dataset) -> bool:
 
 def write_frame(dataset, frame: int, values) -> None:
     """dataset[frame] = values (shape dataset.shape[1:]), its chunks deflated on every core."""
-    global _pool
+    global _pool, _pool_pid
     values = np.asarray(values, dtype=dataset.dtype)
     if not _direct(dataset):
         dataset[frame] = values
@@ -61,8 +62,9 @@ def write_frame(dataset, frame: int, values) -> None:
             part = np.concatenate([part, np.zeros((rows - len(part), *part.shape[1:]), part.dtype)])
         return _stored_bytes(part, dataset.shuffle, dataset.compression_opts)
 
-    if _pool is None:
+    if _pool is None or _pool_pid != os.getpid():
         _pool = ThreadPoolExecutor(max_workers=os.cpu_count() or 1, thread_name_prefix="deflate")
+        _pool_pid = os.getpid()
     tail = (0,) * (dataset.ndim - 2)
     for start, stored in zip(starts, _pool.map(block, starts)):  # in order, while later chunks deflate
         dataset.id.write_direct_chunk((frame, start, *tail), stored)

@@ -79,7 +79,8 @@ def main():
                                                                          if v is not None and k != "out"),
               "host": platform.node(), "cores": os.cpu_count(), "machine": platform.machine(),
               "date": time.strftime("%Y-%m-%d"), "rows": rows}
-    out = args.out or ROOT / f"benchmarks/results/frame-write/frame-write-{platform.machine()}-{os.cpu_count()}cores.json"
+    name = f"frame-write-{platform.machine()}-{os.cpu_count()}cores.json"
+    out = args.out or ROOT / "benchmarks/results/frame-write" / name
     out.write_text(json.dumps(report, indent=2) + "\n")
     print(f"wrote {out}")
 

@@ -143,7 +143,8 @@ def main():
             row = dict(breakdown(scene, device, args.steps, Path(tmp) / "cache", args.after), size=size,
                        scene=str(args.scene) if args.scene else "dragon_box", settings=args.settings)
             rows.append(row)
-            print(f"{row['particles']:,} particles after {row['after_s']:.2f} s, {row['mean_neighbours']:.1f} neighbours: graph step "
+            print(f"{row['particles']:,} particles after {row['after_s']:.2f} s, {row['mean_neighbours']:.1f} "
+                  "neighbours: graph step "
                   f"{row['graph_ms_per_step']:.3f} ms, plain {row['plain_ms_per_step']:.3f} ms, kernels "
                   f"{row['kernel_ms_per_step']:.3f} ms in {row['launches_per_step']:.0f} launches; "
                   f"{row['pairs_per_s']:.3g} pairs/s, {row['particle_steps_per_s']:.3g} particle-steps/s")

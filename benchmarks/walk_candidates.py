@@ -108,11 +108,12 @@ def main():
         print(f"t = {row['t']:.3f} s: {row['fluid_candidates']:.1f} fluid candidates ({row['within_h']:.1f} within h), "
               f"{row['near_wall_share']:.0%} walk the walls ({row['wall_candidates']:.1f} candidates a particle); CPU "
               + ", ".join(f"{k} {v:.1f}" for k, v in list(row["cpu_ms"].items())[:3])
-              + f" ms; velocities zeroed: acceleration {row['cpu_ms_velocities_zeroed'].get('acceleration_kernel', 0):.1f} ms",
+              + "; velocities zeroed: acceleration "
+              + f"{row['cpu_ms_velocities_zeroed'].get('acceleration_kernel', 0):.1f} ms",
               flush=True)
     args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(json.dumps({"command": "python benchmarks/walk_candidates.py --scene "
-                                    f"{args.scene} --at {args.at} --steps {args.steps}", "rows": rows}, indent=2) + "\n")
+    command = f"python benchmarks/walk_candidates.py --scene {args.scene} --at {args.at} --steps {args.steps}"
+    args.out.write_text(json.dumps({"command": command, "rows": rows}, indent=2) + "\n")
     print(f"wrote {args.out}")
 
 

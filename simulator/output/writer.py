@@ -15,7 +15,9 @@
     /obstacles/<object>/{vertices (V, 3), triangles (T, 3)}   the scene's meshes as placed (obstacles.py)
 
 The particle datasets are chunked one frame deep and chunks.PARTICLES_PER_CHUNK particles across, shuffled and
-deflated at level 1, the chunks compressed on every core (chunks.py). The file is open only while a frame is appended: between frames it is closed and consistent, so it can be read
+deflated at level 1, the chunks compressed on every core (chunks.py).
+
+The file is open only while a frame is appended: between frames it is closed and consistent, so it can be read
 while the run goes on, and a killed run keeps every frame written before (HDF5's SWMR mode would leave a killed
 file flagged as open, unreadable until `h5clear -s`). The root attribute `frames_complete` is set last in each
 append: a frame torn by a kill lies beyond it.

@@ -286,7 +286,8 @@ class Solver:
 
     def diagnostics(self) -> dict:
         """Frame diagnostics of the current state; resets the counters of wall contacts and of particles the
-        collision found in a solid voxel and moved out (`rescued`, collision_kernels.swept_collision) since the last call.
+        collision found in a solid voxel and moved out (`rescued`, collision_kernels.swept_collision) since the last
+        call.
         The energies [J] (energy_kernels.py): kinetic, potential above the domain's floor, elastic (the fluid's
         and the wall samples', theirs from the densities of the last step's start)."""
         m = self.model

@@ -61,7 +61,7 @@ def breakdown(scene, device: str, steps: int, cache: Path, after: float = 0.0) -
     flow's state then, not the start's: dragon_box's column is in free fall, touching no wall, for its first 0.3 s)."""
     setup = prepare(scene, device=device, cache_directory=cache)
     solver, dt = setup.solver, setup.dt
-    ahead = int(round(after / dt))
+    ahead = round(after / dt)
     for _ in range(ahead // 1000):  # in frames' worth, as a run advances (the gradient measured between)
         solver.advance(1000, dt)
     solver.advance(ahead % 1000 + 20, dt)  # compile, capture the graph

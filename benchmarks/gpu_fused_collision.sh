@@ -12,21 +12,12 @@ breakdown() {  # name, then the command's python (default: python)
   local name=$1; shift
   timeout 110 ${@:-python} benchmarks/step_breakdown.py --device cuda --steps 100 --sizes 1,16 \
     --out "$R/step-breakdown-$name.json" 2>&1 | quiet | tee "$R/step-breakdown-$name.txt" \
-    | grep "particles,\|acceleration\|collide"
+    | grep "particles after\|acceleration\|collide"
   pack
 }
-cat > /tmp/uncapped.py <<'PY'
-import runpy, sys
-sys.path.insert(0, "benchmarks")
-import common  # noqa: F401  (the repository on sys.path)
-from simulator.sph import sph_kernels
-sph_kernels.FUSED_MAX_REGISTERS = None
-sys.argv = sys.argv[1:]
-runpy.run_path(sys.argv[0], run_name="__main__")
-PY
 (cd "$HEAD_TREE" && breakdown before-fused)
 breakdown fused64
-breakdown fused-uncapped python /tmp/uncapped.py
+breakdown fused-uncapped python benchmarks/with_constant.py simulator.sph.sph_kernels.FUSED_MAX_REGISTERS=None
 (cd "$HEAD_TREE" && breakdown before-fused-again)
 breakdown fused64-again
 timeout 100 python benchmarks/lanes_check.py --device cuda --lanes 1,2 --steps 40 \

@@ -65,6 +65,7 @@ def breakdown(scene, device: str, steps: int, cache: Path, after: float = 0.0) -
     for _ in range(ahead // 1000):  # in frames' worth, as a run advances (the gradient measured between)
         solver.advance(1000, dt)
     solver.advance(ahead % 1000 + 20, dt)  # compile, capture the graph
+    max_speed = solver.diagnostics()["max_speed"]  # the state timed: still, free fall, or a flow
     wp.synchronize_device(device)
     start = time.perf_counter()
     solver.advance(steps, dt)
@@ -88,7 +89,7 @@ def breakdown(scene, device: str, steps: int, cache: Path, after: float = 0.0) -
     device_ms = sum(k["ms_per_step"] for k in kernels)
     model = getattr(solver, "model", solver)  # gpu_walks.sh runs this script in ab08b2c's tree too: no Model there
     return {"particles": solver.n, "wall_samples": model.wall.count, "h_over_spacing": setup.params.h / setup.params.spacing,
-            "after_s": ahead * dt, "max_speed_then": solver.diagnostics()["max_speed"],
+            "after_s": ahead * dt, "max_speed_then": max_speed,
             "mean_neighbours": neighbours, "graph_ms_per_step": graph_ms, "plain_ms_per_step": plain_ms,
             "kernel_ms_per_step": device_ms, "launches_per_step": sum(k["launches_per_step"] for k in kernels),
             "pairs_per_s": solver.n * neighbours / (graph_ms * 1e-3),

@@ -1,6 +1,6 @@
-"""What a step's walks do at different moments of a run, counted on the host, and what the CPU takes for them:
-the fluid candidates a particle's walk tests (its clipped columns, walks.column_walk, emulated in numpy over the
-solver's cell ranges) and those within h, the share of particles that walk the wall samples and their candidates,
+"""What a step's walks do at different moments of a run, and what the CPU takes for them: the fluid candidates a
+particle's walk tests and those within h (the walks of walks.py folding a pair that only counts), the share of
+particles that walk the wall samples (their cell flagged near) and their candidates,
 then the CPU's time per kernel over a few steps (a timer around each launch; one thread a kernel, no warps), and
 the acceleration pass again with every velocity zeroed (the artificial viscosity's branch then never runs).
 
@@ -18,39 +18,54 @@ import json
 import time
 from pathlib import Path
 
-import numpy as np
 from common import ROOT  # first: puts the repository on sys.path, quiets Warp
-from scipy.spatial import cKDTree
 
+import warp as wp
 from simulator.config import load_scene
 from simulator.pipeline.run import prepare
 from simulator.sph import solver as solver_module
+from simulator.sph.cells import CellGrid, near_samples
+from simulator.sph.sph_kernels import Constants
+from simulator.sph.walks import WALL_REACH, Points, generated_kernel, points_of, stencil_walk
 
 
-def walk_candidates(x, grid, start, reach: int) -> np.ndarray:
-    """Per point of x (N, 3): the points a walk of `reach` cells over `grid` (a CellGrid) tests, from its ranges."""
-    origin, inv, dims = np.array(grid.origin, float), grid.inv_size, np.array(grid.dims)
-    q = (x - origin) * inv
-    ci = np.clip(np.floor(q).astype(np.int64), 0, dims - 1)
-    total = np.zeros(len(x), np.int64)
+@wp.func
+def count_pair(counts: wp.vec2, xi: wp.vec3, j: int, points: Points, c: Constants) -> wp.vec2:
+    """A candidate the walk tests, and whether it lies within h (as the pairs test it)."""
+    within = float(0.0)
+    if wp.length(xi - points.x[j]) < c.h:
+        within = 1.0
+    return counts + wp.vec2(1.0, within)
 
-    def gap(coordinate, cell, own):
-        return np.where(cell > own, cell - coordinate, np.where(cell < own, coordinate - (cell + 1), 0.0))
 
-    for dx in range(-reach, reach + 1):
-        for dy in range(-reach, reach + 1):
-            cx, cy = ci[:, 0] + dx, ci[:, 1] + dy
-            inside = (cx >= 0) & (cx < dims[0]) & (cy >= 0) & (cy < dims[1])
-            left = reach * reach * 1.0001 - gap(q[:, 0], cx, ci[:, 0]) ** 2 - gap(q[:, 1], cy, ci[:, 1]) ** 2
-            half = np.sqrt(np.maximum(left, 0.0))
-            low = np.maximum(np.maximum(np.floor(q[:, 2] - half).astype(np.int64), ci[:, 2] - reach), 0)
-            high = np.minimum(np.minimum(np.floor(q[:, 2] + half).astype(np.int64), ci[:, 2] + reach), dims[2] - 1)
-            walked = inside & (left > 0) & (low <= high)
-            column = np.clip(cx, 0, dims[0] - 1) * dims[1] + np.clip(cy, 0, dims[1] - 1)
-            first = column * dims[2] + np.clip(low, 0, dims[2] - 1)
-            last = column * dims[2] + np.clip(high, 0, dims[2] - 1)
-            total += np.where(walked, start[last + 1] - start[first], 0)
-    return total
+fluid_walk = stencil_walk(count_pair, "sorted")
+wall_walk = stencil_walk(count_pair, "sorted", WALL_REACH)
+
+
+@generated_kernel
+def count_candidates(x: wp.array(dtype=wp.vec3), start: wp.array(dtype=wp.int32), g: CellGrid,
+                     wall_x: wp.array(dtype=wp.vec3), wall_start: wp.array(dtype=wp.int32), wall_grid: CellGrid,
+                     wall_near: wp.array(dtype=wp.uint8), c: Constants, fluid: wp.array(dtype=wp.vec2),
+                     wall: wp.array(dtype=wp.vec3)):
+    """Per particle: (candidates, within h) of its fluid walk, and (1, candidates, within h) of its walk over the
+    wall samples where it walks them (the acceleration pass's test): the walks of walks.py, a pair that counts."""
+    i = wp.tid()
+    xi = x[i]
+    fluid[i] = fluid_walk(wp.vec2(0.0), xi, points_of(x), start, start, g, c) - wp.vec2(1.0, 1.0)  # not itself
+    if near_samples(xi, wall_grid, wall_near):
+        counts = wall_walk(wp.vec2(0.0), xi, points_of(wall_x), wall_start, wall_start, wall_grid, c)
+        wall[i] = wp.vec3(1.0, counts[0], counts[1])
+
+
+def walk_candidates(solver) -> tuple:
+    """(fluid (N, 2), wall (N, 3)): count_candidates' per particle of the state the solver's lists were built for."""
+    m, n = solver.model, solver.n
+    fluid = wp.zeros(n, dtype=wp.vec2, device=solver.device)
+    wall = wp.zeros(n, dtype=wp.vec3, device=solver.device)
+    wp.launch(count_candidates, dim=n, device=solver.device,
+              inputs=[solver.listed.x, solver.neighbors.cell_start, m.cells, m.wall.x, m.wall.start, m.wall.grid,
+                      m.wall.near, m.constants], outputs=[fluid, wall])
+    return fluid.numpy(), wall.numpy()
 
 
 def kernel_times(solver, dt: float, steps: int, zero_velocities: bool = False) -> dict:
@@ -83,24 +98,18 @@ def main():
     parser.add_argument("--out", type=Path, default=ROOT / "benchmarks/results/flow-step/walk-candidates-cpu.json")
     args = parser.parse_args()
     setup = prepare(load_scene(args.scene), device="cpu")
-    solver, dt, model = setup.solver, setup.dt, setup.solver.model
-    rows, done = [], 0
+    solver, dt = setup.solver, setup.dt
+    solver.advance(2, dt)  # the kernels loaded before anything is timed
+    rows, done = [], 2
     for moment in (float(t) for t in args.at.split(",")):
         ahead = round(moment / dt) - done
         while ahead > 0:
             solver.advance(min(ahead, 200), dt)
             done, ahead = done + min(ahead, 200), ahead - 200
-        x = solver.fluid.x.numpy()[:solver.n].astype(np.float64)
-        fluid = walk_candidates(x, model.cells, solver.neighbors.cell_start.numpy(), 2)
-        wall = model.wall
-        wq = np.clip(np.floor((x - np.array(wall.grid.origin)) * wall.grid.inv_size).astype(np.int64), 0,
-                     np.array(wall.grid.dims) - 1)
-        near = wall.near.numpy()[(wq[:, 0] * wall.grid.dims[1] + wq[:, 1]) * wall.grid.dims[2] + wq[:, 2]] != 0
-        walls = walk_candidates(x, wall.grid, wall.start.numpy(), 1) * near
-        within = np.array([len(n) - 1 for n in cKDTree(x).query_ball_point(x, model.params.h)])
-        row = {"t": done * dt, "particles": solver.n, "fluid_candidates": float(fluid.mean()),
-               "within_h": float(within.mean()), "near_wall_share": float(near.mean()),
-               "wall_candidates": float(walls.mean()),
+        fluid, wall = walk_candidates(solver)
+        row = {"t": done * dt, "particles": solver.n, "fluid_candidates": float(fluid[:, 0].mean()),
+               "within_h": float(fluid[:, 1].mean()), "near_wall_share": float(wall[:, 0].mean()),
+               "wall_candidates": float(wall[:, 1].mean()), "wall_within_h": float(wall[:, 2].mean()),
                "cpu_ms": kernel_times(solver, dt, args.steps),
                "cpu_ms_velocities_zeroed": kernel_times(solver, dt, args.steps, zero_velocities=True)}
         done += 2 * args.steps

@@ -21,7 +21,7 @@ import numpy as np
 PARTICLES_PER_CHUNK = 1 << 16
 
 _pool: ThreadPoolExecutor | None = None
-_pool_pid = None  # the process that made it: a forked child (a batch's worker) has none of its threads
+_pool_pid = None  # the process that made it: a forked child has none of its threads
 
 
 def frame_chunks(n: int, tail: tuple) -> tuple:
@@ -31,9 +31,9 @@ def frame_chunks(n: int, tail: tuple) -> tuple:
 
 def _stored_bytes(block: np.ndarray, shuffle: bool, level: int) -> bytes:
     raw = np.ascontiguousarray(block)
-    if shuffle:  # HDF5's shuffle: the first byte of every element, then the second, ...
+    if shuffle:  # HDF5's shuffle: the first byte of every element, then the second, ... (tobytes: one copy)
         raw = raw.view(np.uint8).reshape(-1, raw.dtype.itemsize).T
-    return zlib.compress(np.ascontiguousarray(raw).tobytes(), level)
+    return zlib.compress(raw.tobytes(), level)
 
 
 def _direct(dataset) -> bool:

@@ -3,15 +3,17 @@
 # the step by kernel at the start and in the flow, the direct walk against the gathered one (walks.GATHER_SLOTS:
 # list the neighbours within h, then fold the pair over the list), then Nsight Compute on the acceleration and
 # density-rate passes (threads active a warp instruction, branch uniformity, cache hits, stalls), both walks.
-# `... 3` and `4`: the gathered walk slab by slab of the stencil (16 or 24 slots, the wall samples' walks gathered or not).
+# `... 3` and `4`: the gathered walk slab by slab of the stencil (16 or 24 slots, the wall samples' walks gathered or not);
+# `... 5`: its list in shared memory (walks.GATHER_SHARED).
 # Staging: carry [".gpu/a"]: mkdir -p ~/gpu-stage && cp .gpu/a/part00 ~/gpu-stage/; then carry [".gpu/b"]:
 # bash benchmarks/gpu_flow_divergence.sh
 source benchmarks/gpu_common.sh
 export PYTHONPATH=~/gpu-site:$PWD
-breakdown() {  # name, after, [GATHER_SLOTS, [GATHER_WALLS]]
-  local name=$1 after=$2 slots=${3:-0} walls=${4:-True}
+breakdown() {  # name, after, [GATHER_SLOTS, [GATHER_WALLS, [GATHER_SHARED]]]
+  local name=$1 after=$2 slots=${3:-0} walls=${4:-True} shared=${5:-False}
   timeout 170 python benchmarks/with_constant.py simulator.sph.walks.GATHER_SLOTS=$slots \
-    benchmarks/with_constant.py simulator.sph.walks.GATHER_WALLS=$walls benchmarks/step_breakdown.py \
+    benchmarks/with_constant.py simulator.sph.walks.GATHER_WALLS=$walls \
+    benchmarks/with_constant.py simulator.sph.walks.GATHER_SHARED=$shared benchmarks/step_breakdown.py \
     --device cuda --steps 100 --sizes 1,16 --after "$after" --out "$R/step-breakdown-$name.json" 2>&1 | quiet \
     | grep "particles after\|acceleration\|density_rate\|wall_density"
   pack
@@ -40,6 +42,11 @@ case "${1:-1}" in
      breakdown flow-0.6-gather16-fluid 0.6 16 False
      breakdown flow-0.6-gather24 0.6 24
      breakdown flow-0.6-direct-again 0.6 ;;
+  5) breakdown flow-0.6-direct 0.6
+     breakdown flow-0.6-shared16 0.6 16 True True
+     breakdown flow-0.6-shared16-fluid 0.6 16 False True
+     breakdown flow-0.6-direct-again 0.6
+     breakdown flow-0-shared16 0 16 True True ;;
   4) breakdown flow-0-gather16 0 16
      profile flow-gather16 0.6 16 ;;
 esac

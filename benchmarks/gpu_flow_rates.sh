@@ -13,7 +13,6 @@ breakdown() {  # name, options...
 }
 breakdown flow-0.6-ratio4 --sizes 16 --after 0.6 --smoothing-ratio 4
 breakdown flow-0.6-lanes2 --sizes 16 --after 0.6 --lanes 2
-breakdown flow-0.6-lanes1 --sizes 16 --after 0.6 --lanes 1
 breakdown start-ratio4 --sizes 16 --smoothing-ratio 4
 breakdown flow-0.6-5m --sizes 76 --after 0.6
 ls "$R"

@@ -4,7 +4,9 @@
 # list the neighbours within h, then fold the pair over the list), then Nsight Compute on the acceleration and
 # density-rate passes (threads active a warp instruction, branch uniformity, cache hits, stalls), both walks.
 # `... 3` and `4`: the gathered walk slab by slab of the stencil (16 or 24 slots, the wall samples' walks gathered or not);
-# `... 5`: its list in shared memory (walks.GATHER_SHARED).
+# `... 5`: its list in shared memory (walks.GATHER_SHARED). Every gathered variant lost (benchmarks/README.md) and was
+# removed after 66f4281: run them in that commit's tree (`git worktree add /tmp/gathered 66f4281`); later trees
+# have no GATHER_* constants, so there the variants would time the direct walk under the gathered names.
 # Staging: carry [".gpu/a"]: mkdir -p ~/gpu-stage && cp .gpu/a/part00 ~/gpu-stage/; then carry [".gpu/b"]:
 # bash benchmarks/gpu_flow_divergence.sh
 source benchmarks/gpu_common.sh

@@ -6,13 +6,16 @@ warp runs for its threads in each state.
 Per warp (32 consecutive particles in the sort's order) and column of the stencil: the loop runs as often as its
 longest thread's candidate run (`trips`), and the pair's body (r < h) runs at every iteration where any of the 32
 threads has a neighbour within h (`bodies`); a thread's own work is its candidates and its neighbours within h.
-The gathered walk (walks.gathered_walk) runs the same trips with a listing body, then the pair for as many
-iterations as the warp's longest list.
+A gathered walk (listing first, tried and removed after 66f4281) runs the same trips with a listing body, then the
+pair for as many iterations as the warp's longest list. Two walks not written: every thread searching to its next
+neighbour within h, then the warp running the pair once for all that found one (`searches` over the whole
+stencil; `col searches` / `col bodies` column by column, so that fetching a column's run stays convergent).
 
     python benchmarks/walk_divergence.py STATE.npz [STATE.npz ...]
+    python benchmarks/walk_divergence.py --scene scenes/dragon_box.toml --after 0.6 --save /tmp/flow-0.6.npz
 
 A state is an .npz with x (N, 3) [m], h [m] and the fluid's cell grid (origin, inv_size, dims), as the solver
-holds them (`--save` of this script's own run: `python benchmarks/walk_divergence.py --scene S --after T --save F`).
+holds them (`--save` of this script's own run, as above: dragon_box to 0.6 s takes ~8 min on the 2-core CPU).
 """
 
 from __future__ import annotations

@@ -36,7 +36,7 @@ from .cells import CELL_REACH, CellGrid, near_samples
 from .fetch import vec3_at
 from .lanes import lane_sum
 from .sph_kernels import Constants, grad_w_spiky
-from .walks import WALL_REACH, Points, generated_kernel, pass_walk, points_of
+from .walks import WALL_REACH, Points, generated_kernel, lane_walk, points_of
 
 
 @wp.struct
@@ -69,8 +69,8 @@ def wall_compression_pair(acc: RateSums, xi: wp.vec3, b: int, samples: Points, c
 def density_rate_kernel(method: str, lanes: int = 1):
     """ρ' = ρ + (dρ/dt + δ-SPH's rate) dt, dρ_i/dt = m Σ_j (v_i − v_j) · ∇W_ij + m_b Σ_b v_i · ∇W_ib, the fluid's
     neighbours found by `method`; `diffusion` has one entry per particle, or none (δ = 0)."""
-    fluid_sum = pass_walk(compression_pair, method, CELL_REACH, lanes)
-    wall_sum = pass_walk(wall_compression_pair, "sorted", WALL_REACH, lanes)
+    fluid_sum = lane_walk(compression_pair, method, CELL_REACH, lanes)
+    wall_sum = lane_walk(wall_compression_pair, "sorted", WALL_REACH, lanes)
 
     @generated_kernel
     def compute_density_rate(x: wp.array(dtype=wp.vec3), v: wp.array(dtype=wp.vec3),

@@ -30,7 +30,7 @@ from .walks import (
     WALL_REACH,
     Points,
     generated_kernel,
-    pass_walk,
+    lane_walk,
     points_of,
     stencil_walk,
 )
@@ -323,8 +323,8 @@ def acceleration_kernel(method: str, lanes: int = 1, collide: bool = False):
 
     collide: the swept collision (collision_kernels.swept_collision) on the step before it is written, where
     nothing comes between them (no inlet): one launch and a pass over x, x' and v' less a step."""
-    fluid_sums = pass_walk(fluid_force_pair, method, CELL_REACH, lanes)
-    wall_sums = pass_walk(wall_push_pair, "sorted", WALL_REACH, lanes)
+    fluid_sums = lane_walk(fluid_force_pair, method, CELL_REACH, lanes)
+    wall_sums = lane_walk(wall_push_pair, "sorted", WALL_REACH, lanes)
     settings = {"cuda_max_registers": FUSED_MAX_REGISTERS} if collide and FUSED_MAX_REGISTERS else {}
 
     @functools.partial(generated_kernel, **settings)

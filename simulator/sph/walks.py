@@ -27,9 +27,9 @@ from typing import Any
 import warp as wp
 
 from ..config.numerics import NEIGHBORS as METHODS
-from .approx import length_approx, sqrt_approx
+from .approx import sqrt_approx
 from .cells import CELL_REACH, CellGrid, cell_index, cell_of, in_cells
-from .fetch import int_at, vec3_at
+from .fetch import int_at
 
 #: what every generated kernel is compiled with beyond the defaults: wp.kernel's keywords (`module_options`, e.g.
 #: {"fast_math": True}; `cuda_max_registers`). Empty for runs; a benchmark sets it before the first kernel is made
@@ -198,113 +198,3 @@ def stencil_walk(pair, method: str, reach: int = CELL_REACH):
         return one_lane(acc, xi, points, first, second, g, c, 0)
 
     return walk
-
-
-#: slots of `gathered_walk`'s per-thread list of a stencil slab's neighbours within h (0: the step's passes walk
-#: directly). Read when a pass's kernel is first made (benchmarks: `with_constant.py simulator.sph.walks.GATHER_SLOTS=16`).
-GATHER_SLOTS = 0
-#: whether the walks over the wall samples gather too (with GATHER_SLOTS set)
-GATHER_WALLS = True
-#: whether the gathered walks list in shared memory (at most SHARED_SLOTS) rather than on the thread's stack
-GATHER_SHARED = False
-
-
-#: the most neighbours within h a thread lists for a slab in shared memory (`list_slot`); a block holds 256 threads
-SHARED_SLOTS = 16
-
-_LIST_SLOT = f"""
-#if defined(__CUDA_ARCH__)
-    __shared__ int listed[256 * {SHARED_SLOTS}];
-    int* slot = &listed[threadIdx.x + blockDim.x * k];
-#else
-    static int listed[{SHARED_SLOTS}];  // the CPU runs a kernel's threads one after another
-    int* slot = &listed[k];
-#endif
-    if (j >= 0)
-        *slot = j;
-    return *slot;
-"""
-
-
-@wp.func_native(_LIST_SLOT)
-def list_slot(k: int, j: int) -> int:
-    """Slot k < SHARED_SLOTS of this thread's list, in shared memory on CUDA: stores j when j ≥ 0, returns the
-    slot's value (j ≥ 0 stored, or what was stored before)."""
-    ...
-
-
-@wp.struct
-class Listing:
-    """What `gathered_walk`'s listing walk carries: the support radius h [m] and how many points within h it met."""
-
-    h: float
-    count: int
-
-
-@functools.cache
-def gathered_walk(pair, method: str, reach: int = CELL_REACH, slots: int = 16, shared: bool = False):
-    """`lane_walk(pair, method, reach)` (one lane), slab by slab of the stencil (its columns at one dx): a walk that
-    only lists the slab's points within h of x_i into a fixed array on the thread's stack, then `pair` folded over
-    the list. A thread with more than `slots` of them in a slab folds the pair over that slab's walk instead. Same
-    pairs in the same order, so the same sums to the bit.
-
-    Why: a warp's 32 threads test their candidates side by side, and a third of them are within h. In a still
-    lattice every thread's k-th candidate lies alike; in a flow the threads' neighbours are shuffled, and a warp
-    runs the pair whenever any of its threads has one within h. Nsight Compute on an H200 at 1M particles
-    (benchmarks/README.md): 29 of 32 threads active a warp instruction at the start, 10.5 after 0.6 s, for the
-    same thread instructions. Listed first, the threads fold their pairs side by side. By slab, not the whole
-    stencil: a list of ~25 within h for the whole ball took 496 B of stack a thread (local memory beyond what L1
-    holds for 1,024 threads an SM: slower than the direct walk); a slab holds at most a third of the ball. The list
-    is handed to the listing walk in the place of the pair's constants: an array goes by reference, where a vector
-    in the carried struct would be copied at every candidate. shared: the list in shared memory (`list_slot`,
-    at most SHARED_SLOTS), not on the stack."""
-    if method not in METHODS:
-        raise ValueError(f"unknown neighbour method {method!r}; known: {', '.join(METHODS)}")
-
-    @wp.func
-    def listed(listing: Listing, xi: wp.vec3, j: int, points: Any, found: Any):
-        # the pairs' own test (length_approx(x_i − x_j) < h): beyond it a pair adds exactly nothing
-        if length_approx(xi - vec3_at(points.x, j)) < listing.h:
-            if listing.count < wp.static(slots):
-                if wp.static(shared):
-                    list_slot(listing.count, j)
-                else:
-                    found[listing.count] = j
-            listing.count += 1
-        return listing
-
-    list_column = column_walk(listed, method, reach)
-    pair_column = column_walk(pair, method, reach)
-
-    @wp.func
-    def gathered(acc: Any, xi: wp.vec3, points: Any, first: wp.array(dtype=wp.int32),
-                 second: wp.array(dtype=wp.int32), g: CellGrid, c: Any, lane: int):
-        q = in_cells(xi, g)
-        ci = cell_of(xi, g)
-        found = wp.zeros(shape=(wp.static(1 if shared else slots),), dtype=wp.int32)
-        listing = Listing()
-        listing.h = c.h
-        for dx in range(-wp.static(reach), wp.static(reach) + 1):
-            listing.count = 0
-            for dy in range(-wp.static(reach), wp.static(reach) + 1):
-                listing = list_column(listing, xi, q, ci, ci[0] + dx, ci[1] + dy, points, first, second, g, found)
-            if listing.count > wp.static(slots):  # rare: this slab's walk again, every pair in its order
-                for dy in range(-wp.static(reach), wp.static(reach) + 1):
-                    acc = pair_column(acc, xi, q, ci, ci[0] + dx, ci[1] + dy, points, first, second, g, c)
-            else:
-                for k in range(listing.count):
-                    if wp.static(shared):
-                        acc = wp.static(pair)(acc, xi, list_slot(k, -1), points, c)
-                    else:
-                        acc = wp.static(pair)(acc, xi, found[k], points, c)
-        return acc
-
-    return gathered
-
-
-def pass_walk(pair, method: str, reach: int = CELL_REACH, lanes: int = 1):
-    """The walk a step's pass folds `pair` with: `gathered_walk` when GATHER_SLOTS is set and a particle has one
-    lane (the wall samples' walks, reach WALL_REACH, when GATHER_WALLS too), else `lane_walk`."""
-    if GATHER_SLOTS and lanes == 1 and (GATHER_WALLS or reach != WALL_REACH):
-        return gathered_walk(pair, method, reach, GATHER_SLOTS, GATHER_SHARED)
-    return lane_walk(pair, method, reach, lanes)

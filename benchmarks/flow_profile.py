@@ -31,6 +31,9 @@ def main():
     parser.add_argument("--steps", type=int, default=1, help="plain steps profiled")
     args = parser.parse_args()
     wp.init()
+    if not wp.get_device(args.device).is_cuda:
+        raise SystemExit(f"flow_profile.py profiles CUDA kernels under Nsight Compute; device {args.device!r} is not "
+                         "a CUDA device (--device cuda)")
     driver = ctypes.CDLL("libcuda.so.1")
     with tempfile.TemporaryDirectory() as tmp:
         setup = prepare(scaled_scene(Path(tmp), args.size), device=args.device,

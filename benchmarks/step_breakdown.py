@@ -93,7 +93,9 @@ def breakdown(scene, device: str, steps: int, cache: Path, after: float = 0.0) -
             "mean_neighbours": neighbours, "graph_ms_per_step": graph_ms, "plain_ms_per_step": plain_ms,
             "kernel_ms_per_step": device_ms, "launches_per_step": sum(k["launches_per_step"] for k in kernels),
             "pairs_per_s": solver.n * neighbours / (graph_ms * 1e-3),
-            "particle_steps_per_s": solver.n / (graph_ms * 1e-3), "kernels": kernels}
+            "particle_steps_per_s": solver.n / (graph_ms * 1e-3),
+            "bytes_per_particle": solver.device_bytes()["total"] / solver.n if hasattr(solver, "device_bytes") else None,
+            "kernels": kernels}
 
 
 def main():
@@ -148,7 +150,8 @@ def main():
                   "neighbours: graph step "
                   f"{row['graph_ms_per_step']:.3f} ms, plain {row['plain_ms_per_step']:.3f} ms, kernels "
                   f"{row['kernel_ms_per_step']:.3f} ms in {row['launches_per_step']:.0f} launches; "
-                  f"{row['pairs_per_s']:.3g} pairs/s, {row['particle_steps_per_s']:.3g} particle-steps/s")
+                  f"{row['pairs_per_s']:.3g} pairs/s, {row['particle_steps_per_s']:.3g} particle-steps/s"
+                  + (f", {row['bytes_per_particle']:.1f} B a particle" if row["bytes_per_particle"] else ""))
             for k in row["kernels"][:12]:
                 print(f"  {k['kernel'][:48]:<48} {k['ms_per_step']:8.4f} ms {100 * k['ms_per_step'] / row['kernel_ms_per_step']:5.1f}%"
                       f"  ×{k['launches_per_step']:.1f}")

@@ -7,7 +7,7 @@ import warp as wp
 from simulator.sph import sph_kernels as sk
 from simulator.sph import walks
 from simulator.sph.cells import CellGrid
-from simulator.sph.neighbors import make_cell_grid, make_neighbors
+from simulator.sph.neighbors import COLUMN_CAPACITY, SortedCells, make_cell_grid, make_neighbors
 from simulator.sph.params import SimParams, gradient_scale, lattice_mass, w_density_numpy
 from simulator.pipeline.particles import lattice
 from simulator.sph.model import make_constants
@@ -135,7 +135,15 @@ def list_kernel(method, reach, lanes=1):
     return list_neighbors
 
 
-@pytest.mark.parametrize("method, reach", [("linked", 2), ("sorted", 2), ("sorted", walks.WALL_REACH)])
+def _structure(method, grid, n):
+    """The neighbour structure a walk method reads: "sorted_columns" is the sorted one with its two-level table."""
+    if method == "sorted_columns":
+        return SortedCells(grid, n, "cpu", two_level=True)
+    return make_neighbors(method, grid, n, "cpu")
+
+
+@pytest.mark.parametrize("method, reach", [("linked", 2), ("sorted", 2), ("sorted", walks.WALL_REACH),
+                                           ("sorted_columns", 2)])
 def test_neighbor_walks_find_every_point_within_h(method, reach):
     """The walks every neighbour pass is made from (walks.py) against brute force: particles inside the grid, on
     its faces and corners, beyond it (cell_of clamps them into the edge cells), and query points up to 1.5 h
@@ -150,7 +158,7 @@ def test_neighbor_walks_find_every_point_within_h(method, reach):
     pts[40:80] = rng.random((40, 3)) * (upper + 0.1 * h) - 0.05 * h  # a little beyond the faces
     queries_outside = rng.random((400, 3)) * (upper + 3 * h) - 1.5 * h
     grid = make_cell_grid(lower, upper, h, reach)
-    structure = make_neighbors(method, grid, n, "cpu")
+    structure = _structure(method, grid, n)
     x = wp.array(pts.astype(np.float32), dtype=wp.vec3, device="cpu")
     v = wp.zeros(n, dtype=wp.vec3, device="cpu")
     ids = wp.array(np.arange(n, dtype=np.int32), device="cpu")
@@ -185,6 +193,37 @@ def test_neighbor_walks_find_every_point_within_h(method, reach):
         assert sorted(order.tolist()) == list(range(n))
         cells = np.array([_cell(p, grid) for p in p32])
         assert np.all(np.diff(cells) >= 0), "the sorted state must be ordered by cell"
+
+
+def test_two_level_table_sorts_as_the_dense_one_in_less_memory():
+    """neighbors.TWO_LEVEL's table (each column's first slot, each cell's 16-bit offset in its column) puts every
+    particle in the slot the dense table does, in fewer bytes, and says so when a column outgrows 16 bits."""
+    rng = np.random.default_rng(11)
+    n, h = 3000, 0.1
+    upper = np.array([1.0, 0.6, 0.45])
+    grid = make_cell_grid(np.zeros(3), upper, h)
+    x = wp.array((rng.random((n, 3)) * upper).astype(np.float32), dtype=wp.vec3, device="cpu")
+    v, ids = wp.zeros(n, dtype=wp.vec3, device="cpu"), wp.array(np.arange(n, dtype=np.int32), device="cpu")
+    sorted_ids = []
+    for structure in (SortedCells(grid, n, "cpu"), SortedCells(grid, n, "cpu", two_level=True)):
+        x2, v2, ids2 = wp.empty_like(x), wp.empty_like(v), wp.empty_like(ids)
+        structure.build(x, v, ids, x2, v2, ids2)
+        sorted_ids.append(ids2.numpy())
+    dense, two = (SortedCells(grid, n, "cpu"), SortedCells(grid, n, "cpu", two_level=True))
+    assert np.array_equal(*sorted_ids), "the two tables sort the particles differently"
+    dense_bytes = dense.cell_start.capacity
+    two_bytes = two.halves.capacity + two.column_start.capacity
+    assert two_bytes < 0.75 * dense_bytes, f"two-level {two_bytes} B against the dense {dense_bytes} B"
+    assert not two.overflowed()
+    # one column of cells holding more than 16 bits can count
+    crowd = COLUMN_CAPACITY + 100
+    column = np.zeros((crowd, 3), np.float32)
+    column[:, 2] = rng.random(crowd) * upper[2]
+    xc = wp.array(column + 0.01, dtype=wp.vec3, device="cpu")
+    vc, idc = wp.zeros(crowd, dtype=wp.vec3, device="cpu"), wp.array(np.arange(crowd, dtype=np.int32), device="cpu")
+    full = SortedCells(grid, crowd, "cpu", two_level=True)
+    full.build(xc, vc, idc, wp.empty_like(xc), wp.empty_like(vc), wp.empty_like(idc))
+    assert full.overflowed(), f"{crowd} particles in one column did not raise the overflow flag"
 
 
 @pytest.mark.parametrize("method, reach, lanes", [("sorted", 2, 2), ("sorted", 2, 4), ("linked", 2, 8),

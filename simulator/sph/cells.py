@@ -35,6 +35,18 @@ def cell_index(c: wp.vec3i, g: CellGrid) -> int:
 
 
 @wp.func
+def column_stride(g: CellGrid) -> int:
+    """Entries a column of the two-level table holds: its cells and one more (the column's end), rounded up to an
+    even count so that no two columns share a 32-bit word (the count's atomics and the scan write whole words)."""
+    return (g.dims[2] + 2) // 2 * 2
+
+
+@wp.func
+def column_entry(c: wp.vec3i, g: CellGrid) -> int:
+    return (c[0] * g.dims[1] + c[1]) * column_stride(g) + c[2]
+
+
+@wp.func
 def near_samples(xi: wp.vec3, g: CellGrid, near: wp.array(dtype=wp.uint8)) -> bool:
     """Whether a walk over the wall samples from x_i (cells g of edge h) can find any: near holds a flag per cell
     (wall_kernels.mark_cells_near_samples)."""

@@ -25,6 +25,10 @@ if wp.config.mode == "debug":  # Warp's own indexing, with its bounds checks, wh
     def int_at(a: wp.array(dtype=wp.int32), j: int) -> int:
         return a[j]
 
+    @wp.func
+    def half_at(a: wp.array(dtype=wp.int32), k: int) -> int:
+        return (a[k // 2] >> ((k % 2) * 16)) & 0xFFFF
+
 else:
 
     @wp.func_native("return ((const wp::vec3*)a.data)[j];")
@@ -40,4 +44,10 @@ else:
     @wp.func_native("return ((const int*)a.data)[j];")
     def int_at(a: wp.array(dtype=wp.int32), j: int) -> int:
         """a[j] of a contiguous array, 0 ≤ j < len(a): a cell's range or list head, a list's next point."""
+        ...
+
+    @wp.func_native("return ((const unsigned short*)a.data)[k];")
+    def half_at(a: wp.array(dtype=wp.int32), k: int) -> int:
+        """The k-th 16-bit half of a contiguous int32 array, as an unsigned number (the low half of a[k / 2] for
+        even k: little-endian, as x86, Arm and every CUDA device are): neighbors.py's two-level cell table."""
         ...

@@ -6,6 +6,10 @@
   that neighbours are near each other in memory, and cells along z form one contiguous run per (x, y) pair.
 
 Both fill the arrays once per step with fixed shapes (no allocation), so a CUDA graph can capture them.
+
+The sorted method's cell table is dense, 4 B a cell of h/2 (in dragon_box 11 cells a particle: 45 B of its 144).
+With TWO_LEVEL (a measurement, off for runs) it is two-level instead: each (x, y) column's first slot (4 B a
+column) and each cell's first slot within its column as 16 bits (2 B a cell), walked as "sorted_columns".
 """
 
 from __future__ import annotations
@@ -16,7 +20,14 @@ import numpy as np
 import warp as wp
 
 from ..config.numerics import NEIGHBORS as METHODS
-from .cells import CELL_REACH, CellGrid, cell_index, cell_of
+from .cells import CELL_REACH, CellGrid, cell_index, cell_of, column_entry, column_stride
+from .fetch import half_at
+
+#: the sorted method's cell table in two levels (the module docstring): off for runs until a GPU measures what its
+#: extra load costs a walk (benchmarks: `with_constant.py simulator.sph.neighbors.TWO_LEVEL=True`)
+TWO_LEVEL = False
+#: the most particles a column of cells may hold with TWO_LEVEL (16-bit offsets within a column)
+COLUMN_CAPACITY = 65535
 
 
 @wp.kernel
@@ -44,6 +55,53 @@ def reorder_by_cell(g: CellGrid, rank: wp.array(dtype=wp.int32),
     cell is found again rather than kept from `count_per_cell` (4 B a particle less, for a few flops)."""
     i = wp.tid()
     dst = cell_start[cell_index(cell_of(x[i], g), g)] + rank[i]
+    x_out[dst] = x[i]
+    v_out[dst] = v[i]
+    ids_out[dst] = ids[i]
+    if rho.shape[0] > 0:
+        rho_out[dst] = rho[i]
+
+
+@wp.kernel
+def count_per_cell_in_columns(x: wp.array(dtype=wp.vec3), g: CellGrid, halves: wp.array(dtype=wp.int32),
+                              rank: wp.array(dtype=wp.int32)):
+    """count_per_cell into 16-bit counters, two a 32-bit word (entry k in word k / 2, bits 16 (k % 2) up)."""
+    i = wp.tid()
+    k = column_entry(cell_of(x[i], g), g)
+    shift = (k % 2) * 16
+    rank[i] = (wp.atomic_add(halves, k // 2, 1 << shift) >> shift) & 0xFFFF
+
+
+@wp.kernel
+def scan_columns(g: CellGrid, halves: wp.array(dtype=wp.int32), column_start: wp.array(dtype=wp.int32),
+                 overflow: wp.array(dtype=wp.int32)):
+    """One thread a column: its cells' counts become each cell's first slot within the column (its entry past the
+    last cell, never counted into, the column's count), which goes to column_start for the scan over columns."""
+    column = wp.tid()
+    base = column * column_stride(g)
+    running = int(0)
+    for z in range(g.dims[2] + 1):
+        k = base + z
+        shift = (k % 2) * 16
+        word = halves[k // 2]
+        count = (word >> shift) & 0xFFFF
+        halves[k // 2] = (word & ~(0xFFFF << shift)) | ((running & 0xFFFF) << shift)
+        running += count
+    column_start[column] = running
+    if running > wp.static(COLUMN_CAPACITY):
+        overflow[0] = 1
+
+
+@wp.kernel
+def reorder_by_column(g: CellGrid, rank: wp.array(dtype=wp.int32), halves: wp.array(dtype=wp.int32),
+                      column_start: wp.array(dtype=wp.int32), x: wp.array(dtype=wp.vec3),
+                      v: wp.array(dtype=wp.vec3), ids: wp.array(dtype=wp.int32), rho: wp.array(dtype=float),
+                      x_out: wp.array(dtype=wp.vec3), v_out: wp.array(dtype=wp.vec3),
+                      ids_out: wp.array(dtype=wp.int32), rho_out: wp.array(dtype=float)):
+    """reorder_by_cell with the two-level table: a cell's first slot is its column's plus its 16-bit offset."""
+    i = wp.tid()
+    c = cell_of(x[i], g)
+    dst = column_start[c[0] * g.dims[1] + c[1]] + half_at(halves, column_entry(c, g)) + rank[i]
     x_out[dst] = x[i]
     v_out[dst] = v[i]
     ids_out[dst] = ids[i]
@@ -94,12 +152,21 @@ class SortedCells:
     name = "sorted"
     reorders = True
 
-    def __init__(self, grid: CellGrid, n: int, device):
+    def __init__(self, grid: CellGrid, n: int, device, two_level: bool = False):
         self.grid = grid
+        self.two_level = two_level
         cells = grid.dims[0] * grid.dims[1] * grid.dims[2]
-        # counted into, then scanned in place: one entry more than cells, never counted into, so that the
-        # exclusive scan ends with the last cell's end, n (4 B a cell less than counts apart)
-        self.cell_start = wp.empty(cells + 1, dtype=wp.int32, device=device)
+        if two_level:  # the module docstring; walked as "sorted_columns"
+            self.name = "sorted_columns"
+            columns = grid.dims[0] * grid.dims[1]
+            stride = (grid.dims[2] + 2) // 2 * 2  # cells.column_stride
+            self.halves = wp.empty(columns * stride // 2, dtype=wp.int32, device=device)
+            self.column_start = wp.empty(columns + 1, dtype=wp.int32, device=device)
+            self.overflow = wp.zeros(1, dtype=wp.int32, device=device)
+        else:
+            # counted into, then scanned in place: one entry more than cells, never counted into, so that the
+            # exclusive scan ends with the last cell's end, n (4 B a cell less than counts apart)
+            self.cell_start = wp.empty(cells + 1, dtype=wp.int32, device=device)
         self.rank = wp.empty(n, dtype=wp.int32, device=device)
         self.no_density = wp.empty(0, dtype=float, device=device)  # what the reorder gets when none is carried
         self.device = device
@@ -107,24 +174,44 @@ class SortedCells:
     def build(self, x, v, ids, x_out, v_out, ids_out, rho=None, rho_out=None, n=None):
         """Sorts the first n (default all) of x, v, ids (and rho, when given) by cell into the *_out arrays
         (returns True: the caller swaps them in)."""
-        self.cell_start.zero_()
         n = x.shape[0] if n is None else n
+        none = self.no_density
+        if self.two_level:
+            self.halves.zero_()
+            self.column_start.zero_()
+            wp.launch(count_per_cell_in_columns, dim=n, device=self.device, inputs=[x, self.grid],
+                      outputs=[self.halves, self.rank])
+            wp.launch(scan_columns, dim=self.grid.dims[0] * self.grid.dims[1], device=self.device,
+                      inputs=[self.grid, self.halves], outputs=[self.column_start, self.overflow])
+            wp.utils.array_scan(self.column_start, self.column_start, inclusive=False)
+            wp.launch(reorder_by_column, dim=n, device=self.device,
+                      inputs=[self.grid, self.rank, self.halves, self.column_start, x, v, ids,
+                              none if rho is None else rho],
+                      outputs=[x_out, v_out, ids_out, none if rho_out is None else rho_out])
+            return True
+        self.cell_start.zero_()
         wp.launch(count_per_cell, dim=n, device=self.device, inputs=[x, self.grid],
                   outputs=[self.cell_start, self.rank])
         wp.utils.array_scan(self.cell_start, self.cell_start, inclusive=False)  # CUB's scan works in place
-        none = self.no_density
         wp.launch(reorder_by_cell, dim=n, device=self.device,
                   inputs=[self.grid, self.rank, self.cell_start, x, v, ids, none if rho is None else rho],
                   outputs=[x_out, v_out, ids_out, none if rho_out is None else rho_out])
         return True
 
     def arrays(self):
+        if self.two_level:  # walks.py's "sorted_columns": the cells' 16-bit offsets, the columns' first slots
+            return self.halves, self.column_start
         return self.cell_start, self.cell_start
+
+    def overflowed(self) -> bool:
+        """Whether a column held more than COLUMN_CAPACITY particles at a build since this was made (two-level
+        only: its 16-bit offsets then wrapped, and that step's neighbours were wrong)."""
+        return self.two_level and bool(self.overflow.numpy()[0])
 
 
 def make_neighbors(method: str, grid: CellGrid, n: int, device):
     if method == "linked":
         return LinkedCells(grid, n, device)
     if method == "sorted":
-        return SortedCells(grid, n, device)
+        return SortedCells(grid, n, device, two_level=TWO_LEVEL)
     raise ValueError(f"unknown neighbour method {method!r}; known: {', '.join(METHODS)}")

@@ -10,6 +10,8 @@ wp.func that folds the pair over every point in the cells within reach of x_i, b
   the second is not read); cells along z are adjacent in memory, so a column of 2 CELL_REACH + 1 cells is one
   contiguous run of points.
 - "linked": the paper's per-cell linked lists (head, next): a cell's points, one list per cell.
+- "sorted_columns": "sorted" with the two-level cell table (neighbors.TWO_LEVEL, a measurement): first holds each
+  cell's first point within its (x, y) column as 16 bits, second each column's first point.
 
 Both methods take their two int32 arrays in the same places, so each pass's kernel is written once and made for
 either method (`functools.cache`: once per method). The wall samples are sorted by cells of their own, of edge h
@@ -28,8 +30,8 @@ import warp as wp
 
 from ..config.numerics import NEIGHBORS as METHODS
 from .approx import sqrt_approx
-from .cells import CELL_REACH, CellGrid, cell_index, cell_of, in_cells
-from .fetch import int_at
+from .cells import CELL_REACH, CellGrid, cell_index, cell_of, column_stride, in_cells
+from .fetch import half_at, int_at
 
 #: what every generated kernel is compiled with beyond the defaults: wp.kernel's keywords (`module_options`, e.g.
 #: {"fast_math": True}; `cuda_max_registers`). Empty for runs; a benchmark sets it before the first kernel is made
@@ -86,6 +88,11 @@ def points_of(x: wp.array(dtype=wp.vec3), v: wp.array(dtype=wp.vec3), rho: wp.ar
     return p
 
 
+#: the methods a walk can take: the user's (config.numerics.NEIGHBORS) and the sorted one's two-level table
+#: (neighbors.TWO_LEVEL)
+WALKED = (*METHODS, "sorted_columns")
+
+
 #: the margin on the support radius squared (in cells) so that rounding never leaves out a point within h: a point a
 #: little beyond it adds exactly zero to every pair sum (the kernels vanish at h)
 REACH_MARGIN = 1.0001
@@ -119,9 +126,10 @@ def column_walk(pair, method: str, reach: int = CELL_REACH):
     Why clip: the full 5 × 5 × 5 stencil is 125 cells of (h/2)³ around a ball of 33.5; the corner columns miss the
     ball and the others need fewer cells along z: 84 cells on average, and every pair visited reads its
     neighbour's data whether within h or not."""
-    if method not in METHODS:
+    if method not in WALKED:
         raise ValueError(f"unknown neighbour method {method!r}; known: {', '.join(METHODS)}")
     linked = method == "linked"
+    columns = method == "sorted_columns"
     reach_squared = float(reach * reach) * REACH_MARGIN
 
     @wp.func
@@ -143,6 +151,14 @@ def column_walk(pair, method: str, reach: int = CELL_REACH):
                         while j >= 0:
                             acc = wp.static(pair)(acc, xi, j, points, c)
                             j = int_at(second, j)
+                elif wp.static(columns):  # first: each cell's first point within its column (16 bits), second:
+                    # each column's first point (neighbors.py, TWO_LEVEL); a column's entry past high is high's end
+                    if low <= high:
+                        column = cx * g.dims[1] + cy
+                        base = int_at(second, column)
+                        entry = column * column_stride(g)
+                        for j in range(base + half_at(first, entry + low), base + half_at(first, entry + high + 1)):
+                            acc = wp.static(pair)(acc, xi, j, points, c)
                 else:  # first: each cell's first point, the next cell's its end; cells along z adjacent
                     if low <= high:
                         for j in range(int_at(first, cell_index(wp.vec3i(cx, cy, low), g)),

@@ -21,21 +21,18 @@ import tempfile
 import tomllib
 from pathlib import Path
 
-import h5py
 import numpy as np
 
 from common import ROOT  # noqa: E402  (puts the repository on sys.path, quiets Warp)
+
+from simulator.output.analysis import read_frames  # noqa: E402
 
 GRAVITY = 9.81
 
 
 def runup(path: Path, up: int = 1) -> dict:
-    with h5py.File(path, "r") as f:
-        x = f["particles/fluid/position/value"][:]
-        v = f["particles/fluid/velocity/value"][:]
-        t = f["particles/fluid/position/time"][:]
-        parameters = json.loads(f["parameters"].attrs["parameters"])
-        scene_text = f["parameters"].attrs.get("scene_text", "")
+    run = read_frames(path)
+    x, v, t, parameters, scene_text = run["x"], run["v"], run["t"], run["parameters"], run["scene_text"]
     spacing = parameters["spacing"]
     domain = tomllib.loads(scene_text).get("scene", {}).get("domain") if scene_text else None
     y = x[:, :, up]

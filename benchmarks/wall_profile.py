@@ -16,23 +16,20 @@ import argparse
 import json
 from pathlib import Path
 
-import h5py
 import numpy as np
 
 from common import ROOT  # noqa: E402  (puts the repository on sys.path, quiets Warp)
 
 from lobovsky import H as EXPERIMENT_H, PLATEAU_WINDOW  # noqa: E402
 
+from simulator.output.analysis import read_frames  # noqa: E402
+
 WALL_X, WIDTH, GRAVITY = 1.61, 0.15, 9.81
 
 
 def profile(path: Path, band: float, reach: float) -> dict:
-    with h5py.File(path, "r") as f:
-        x = f["particles/fluid/position/value"][:]
-        v = f["particles/fluid/velocity/value"][:]
-        rho = f["particles/fluid/density/value"][:]
-        t = f["particles/fluid/position/time"][:]
-        parameters = json.loads(f["parameters"].attrs["parameters"])
+    run = read_frames(path)
+    x, v, rho, t, parameters = run["x"], run["v"], run["rho"], run["t"], run["parameters"]
     spacing, k, rho0 = parameters["spacing"], parameters["stiffness"], parameters["rest_density"]
     T = t * np.sqrt(GRAVITY / EXPERIMENT_H)
     frames = np.nonzero((T >= PLATEAU_WINDOW[0]) & (T <= PLATEAU_WINDOW[1]))[0]

@@ -17,6 +17,16 @@ def read_run(path):
                 f["particles/fluid/density/value"][:], json.loads(f["parameters"].attrs["parameters"]))
 
 
+def read_frames(path) -> dict:
+    """A trajectory file's frames as arrays: times t (F,), positions x (F, N, 3), velocities v (F, N, 3),
+    densities rho (F, N), the run's parameters (dict) and the scene's text ("" if the file has none)."""
+    with h5py.File(path, "r") as f:
+        return {"t": f["particles/fluid/position/time"][:], "x": f["particles/fluid/position/value"][:],
+                "v": f["particles/fluid/velocity/value"][:], "rho": f["particles/fluid/density/value"][:],
+                "parameters": json.loads(f["parameters"].attrs["parameters"]),
+                "scene_text": f["parameters"].attrs.get("scene_text", "")}
+
+
 def surge_front(positions: np.ndarray, axis: int = 0, quantile: float = 99.9) -> np.ndarray:
     """Leading edge of the fluid along `axis` per frame [m]: a high quantile, so a lone splashed particle does not
     move the front."""

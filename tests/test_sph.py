@@ -204,12 +204,12 @@ def test_two_level_table_sorts_as_the_dense_one_in_less_memory():
     grid = make_cell_grid(np.zeros(3), upper, h)
     x = wp.array((rng.random((n, 3)) * upper).astype(np.float32), dtype=wp.vec3, device="cpu")
     v, ids = wp.zeros(n, dtype=wp.vec3, device="cpu"), wp.array(np.arange(n, dtype=np.int32), device="cpu")
+    dense, two = SortedCells(grid, n, "cpu"), SortedCells(grid, n, "cpu", two_level=True)
     sorted_ids = []
-    for structure in (SortedCells(grid, n, "cpu"), SortedCells(grid, n, "cpu", two_level=True)):
+    for structure in (dense, two):
         x2, v2, ids2 = wp.empty_like(x), wp.empty_like(v), wp.empty_like(ids)
         structure.build(x, v, ids, x2, v2, ids2)
         sorted_ids.append(ids2.numpy())
-    dense, two = (SortedCells(grid, n, "cpu"), SortedCells(grid, n, "cpu", two_level=True))
     assert np.array_equal(*sorted_ids), "the two tables sort the particles differently"
     dense_bytes = dense.cell_start.capacity
     two_bytes = two.halves.capacity + two.column_start.capacity

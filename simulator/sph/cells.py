@@ -2,6 +2,8 @@
 
 import warp as wp
 
+from .fetch import half_at, int_at
+
 #: cells per support radius h: cells of h/2 and a 5 × 5 × 5 stencil test 2.2× fewer candidate pairs than cells
 #: of h and 3 × 3 × 3 (15.6 h³ of space searched instead of 27 h³, for a ball of 4.2 h³)
 CELL_REACH = wp.constant(2)
@@ -44,6 +46,16 @@ def column_stride(g: CellGrid) -> int:
 @wp.func
 def column_entry(c: wp.vec3i, g: CellGrid) -> int:
     return (c[0] * g.dims[1] + c[1]) * column_stride(g) + c[2]
+
+
+@wp.func
+def column_first(offsets: wp.array(dtype=wp.int32), column_start: wp.array(dtype=wp.int32), g: CellGrid, cx: int,
+                 cy: int, z: int) -> int:
+    """The first point of cell (cx, cy, z) in the two-level table (neighbors.TWO_LEVEL): its column's first point
+    plus its 16-bit offset within the column; z = dims_z (the column's entry past its last cell) gives the
+    column's end."""
+    column = cx * g.dims[1] + cy
+    return int_at(column_start, column) + half_at(offsets, column * column_stride(g) + z)
 
 
 @wp.func

@@ -14,14 +14,14 @@ column) and each cell's first slot within its column as 16 bits (2 B a cell), wa
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
 import warp as wp
 
 from ..config.numerics import NEIGHBORS as METHODS
-from .cells import CELL_REACH, CellGrid, cell_index, cell_of, column_entry, column_stride
-from .fetch import half_at
+from .cells import CELL_REACH, CellGrid, cell_index, cell_of, column_entry, column_first, column_stride
 
 #: the sorted method's cell table in two levels (the module docstring): off for runs until a GPU measures what its
 #: extra load costs a walk (benchmarks: `with_constant.py simulator.sph.neighbors.TWO_LEVEL=True`)
@@ -43,23 +43,6 @@ def count_per_cell(x: wp.array(dtype=wp.vec3), g: CellGrid, counts: wp.array(dty
                    rank: wp.array(dtype=wp.int32)):
     i = wp.tid()
     rank[i] = wp.atomic_add(counts, cell_index(cell_of(x[i], g), g), 1)
-
-
-@wp.kernel
-def reorder_by_cell(g: CellGrid, rank: wp.array(dtype=wp.int32),
-                    cell_start: wp.array(dtype=wp.int32), x: wp.array(dtype=wp.vec3), v: wp.array(dtype=wp.vec3),
-                    ids: wp.array(dtype=wp.int32), rho: wp.array(dtype=float), x_out: wp.array(dtype=wp.vec3),
-                    v_out: wp.array(dtype=wp.vec3), ids_out: wp.array(dtype=wp.int32),
-                    rho_out: wp.array(dtype=float)):
-    """The state to its slot by cell; `rho` too when it has entries (a carried density: the continuity's). The
-    cell is found again rather than kept from `count_per_cell` (4 B a particle less, for a few flops)."""
-    i = wp.tid()
-    dst = cell_start[cell_index(cell_of(x[i], g), g)] + rank[i]
-    x_out[dst] = x[i]
-    v_out[dst] = v[i]
-    ids_out[dst] = ids[i]
-    if rho.shape[0] > 0:
-        rho_out[dst] = rho[i]
 
 
 @wp.kernel
@@ -92,21 +75,31 @@ def scan_columns(g: CellGrid, halves: wp.array(dtype=wp.int32), column_start: wp
         overflow[0] = 1
 
 
-@wp.kernel
-def reorder_by_column(g: CellGrid, rank: wp.array(dtype=wp.int32), halves: wp.array(dtype=wp.int32),
-                      column_start: wp.array(dtype=wp.int32), x: wp.array(dtype=wp.vec3),
-                      v: wp.array(dtype=wp.vec3), ids: wp.array(dtype=wp.int32), rho: wp.array(dtype=float),
-                      x_out: wp.array(dtype=wp.vec3), v_out: wp.array(dtype=wp.vec3),
-                      ids_out: wp.array(dtype=wp.int32), rho_out: wp.array(dtype=float)):
-    """reorder_by_cell with the two-level table: a cell's first slot is its column's plus its 16-bit offset."""
-    i = wp.tid()
-    c = cell_of(x[i], g)
-    dst = column_start[c[0] * g.dims[1] + c[1]] + half_at(halves, column_entry(c, g)) + rank[i]
-    x_out[dst] = x[i]
-    v_out[dst] = v[i]
-    ids_out[dst] = ids[i]
-    if rho.shape[0] > 0:
-        rho_out[dst] = rho[i]
+@functools.cache
+def reorder_kernel(two_level: bool = False):
+    """The state to its slot by cell, `rho` too when it has entries (a carried density: the continuity's): the
+    cell's first slot (the dense table's `first`, or the two-level one's `column_first`) plus the particle's rank
+    in it. The cell is found again rather than kept from the count (4 B a particle less, for a few flops)."""
+
+    @wp.kernel(module="unique")
+    def reorder_by_cell(g: CellGrid, rank: wp.array(dtype=wp.int32), first: wp.array(dtype=wp.int32),
+                        second: wp.array(dtype=wp.int32), x: wp.array(dtype=wp.vec3), v: wp.array(dtype=wp.vec3),
+                        ids: wp.array(dtype=wp.int32), rho: wp.array(dtype=float), x_out: wp.array(dtype=wp.vec3),
+                        v_out: wp.array(dtype=wp.vec3), ids_out: wp.array(dtype=wp.int32),
+                        rho_out: wp.array(dtype=float)):
+        i = wp.tid()
+        c = cell_of(x[i], g)
+        if wp.static(two_level):
+            dst = column_first(first, second, g, c[0], c[1], c[2]) + rank[i]
+        else:
+            dst = first[cell_index(c, g)] + rank[i]
+        x_out[dst] = x[i]
+        v_out[dst] = v[i]
+        ids_out[dst] = ids[i]
+        if rho.shape[0] > 0:
+            rho_out[dst] = rho[i]
+
+    return reorder_by_cell
 
 
 def make_cell_grid(lower, upper, h: float, reach: int = CELL_REACH) -> CellGrid:
@@ -184,17 +177,13 @@ class SortedCells:
             wp.launch(scan_columns, dim=self.grid.dims[0] * self.grid.dims[1], device=self.device,
                       inputs=[self.grid, self.halves], outputs=[self.column_start, self.overflow])
             wp.utils.array_scan(self.column_start, self.column_start, inclusive=False)
-            wp.launch(reorder_by_column, dim=n, device=self.device,
-                      inputs=[self.grid, self.rank, self.halves, self.column_start, x, v, ids,
-                              none if rho is None else rho],
-                      outputs=[x_out, v_out, ids_out, none if rho_out is None else rho_out])
-            return True
-        self.cell_start.zero_()
-        wp.launch(count_per_cell, dim=n, device=self.device, inputs=[x, self.grid],
-                  outputs=[self.cell_start, self.rank])
-        wp.utils.array_scan(self.cell_start, self.cell_start, inclusive=False)  # CUB's scan works in place
-        wp.launch(reorder_by_cell, dim=n, device=self.device,
-                  inputs=[self.grid, self.rank, self.cell_start, x, v, ids, none if rho is None else rho],
+        else:
+            self.cell_start.zero_()
+            wp.launch(count_per_cell, dim=n, device=self.device, inputs=[x, self.grid],
+                      outputs=[self.cell_start, self.rank])
+            wp.utils.array_scan(self.cell_start, self.cell_start, inclusive=False)  # CUB's scan works in place
+        wp.launch(reorder_kernel(self.two_level), dim=n, device=self.device,
+                  inputs=[self.grid, self.rank, *self.arrays(), x, v, ids, none if rho is None else rho],
                   outputs=[x_out, v_out, ids_out, none if rho_out is None else rho_out])
         return True
 

@@ -13,8 +13,8 @@ wp.func that folds the pair over every point in the cells within reach of x_i, b
 - "sorted_columns": "sorted" with the two-level cell table (neighbors.TWO_LEVEL, a measurement): first holds each
   cell's first point within its (x, y) column as 16 bits, second each column's first point.
 
-Both methods take their two int32 arrays in the same places, so each pass's kernel is written once and made for
-either method (`functools.cache`: once per method). The wall samples are sorted by cells of their own, of edge h
+Every method takes its two int32 arrays in the same places, so each pass's kernel is written once and made for
+any method (`functools.cache`: once per method). The wall samples are sorted by cells of their own, of edge h
 (wall.py, `WALL_REACH`): their walk is the "sorted" one with reach 1. The pair is called through wp.static, so
 after code generation the loop and the pair are one function body, as when every kernel wrote its loops out.
 Each kernel made so is a module of its own (`module="unique"`): in its defining module, every kernel made later would change that module's
@@ -30,8 +30,8 @@ import warp as wp
 
 from ..config.numerics import NEIGHBORS as METHODS
 from .approx import sqrt_approx
-from .cells import CELL_REACH, CellGrid, cell_index, cell_of, column_stride, in_cells
-from .fetch import half_at, int_at
+from .cells import CELL_REACH, CellGrid, cell_index, cell_of, column_first, in_cells
+from .fetch import int_at
 
 #: what every generated kernel is compiled with beyond the defaults: wp.kernel's keywords (`module_options`, e.g.
 #: {"fast_math": True}; `cuda_max_registers`). Empty for runs; a benchmark sets it before the first kernel is made
@@ -154,10 +154,8 @@ def column_walk(pair, method: str, reach: int = CELL_REACH):
                 elif wp.static(columns):  # first: each cell's first point within its column (16 bits), second:
                     # each column's first point (neighbors.py, TWO_LEVEL); a column's entry past high is high's end
                     if low <= high:
-                        column = cx * g.dims[1] + cy
-                        base = int_at(second, column)
-                        entry = column * column_stride(g)
-                        for j in range(base + half_at(first, entry + low), base + half_at(first, entry + high + 1)):
+                        for j in range(column_first(first, second, g, cx, cy, low),
+                                       column_first(first, second, g, cx, cy, high + 1)):
                             acc = wp.static(pair)(acc, xi, j, points, c)
                 else:  # first: each cell's first point, the next cell's its end; cells along z adjacent
                     if low <= high:

@@ -103,17 +103,24 @@ def warp_counts(state: dict) -> dict:
             bodies += np.pad(near, ((0, pad), (0, 0))).reshape(warps, WARP, longest).any(axis=1).sum(axis=1)
     lists = np.pad(within, (0, pad)).reshape(warps, WARP).max(axis=1)
     searches = np.zeros(warps)
+    flat_trips = np.zeros(warps)
+    flat_bodies = np.zeros(warps)
     for w in range(warps):
         members = range(w * WARP, min((w + 1) * WARP, n))
         # each thread's searches: to its first hit, between hits, and from its last to the stream's end
         gaps = [np.diff(np.concatenate([[-1], hits[i], [stream[i] - 1]])) for i in members]
         rounds = max(len(g) for g in gaps)
         searches[w] = sum(max(g[r] if r < len(g) else 0 for g in gaps) for r in range(rounds))
+        # one flat loop over a thread's whole stream (a column's fetch one iteration, then its candidates):
+        # the warp runs to its longest stream, and the body wherever any thread's iteration is a hit
+        flat_trips[w] = max(stream[i] for i in members)
+        flat_bodies[w] = len(set().union(*(hits[i] for i in members)))
     return {"particles": n, "candidates": float(candidates.mean()), "within_h": float(within.mean()),
             "warp_trips": float(trips.mean()), "warp_bodies": float(bodies.mean()),
             "gathered_longest_list": float(lists.mean()),
             "iterated_searches": float(searches.mean()),
             "column_rounds_searches": float(column_searches.mean()), "column_rounds_bodies": float(column_bodies.mean()), "iterated_rounds": float(lists.mean() + 1),
+            "flat_trips": float(flat_trips.mean()), "flat_bodies": float(flat_bodies.mean()),
             "body_share_of_trips": float(bodies.mean() / trips.mean()),
             "bodies_over_within": float(bodies.mean() / within.mean())}
 
@@ -138,13 +145,13 @@ def main():
         args.states.append(args.save)
     rows = []
     print(f"{'state':<28} {'particles':>9} {'candidates':>10} {'within h':>8} {'warp trips':>10} "
-          f"{'warp bodies':>11} {'bodies/within':>13} {'longest list':>12} {'searches':>8} {'col searches':>12} {'col bodies':>10}")
+          f"{'warp bodies':>11} {'bodies/within':>13} {'longest list':>12} {'searches':>8} {'col searches':>12} {'col bodies':>10} {'flat trips':>10} {'flat bodies':>11}")
     for path in args.states:
         row = dict(warp_counts(dict(np.load(path))), state=str(path))
         rows.append(row)
         print(f"{path.name:<28} {row['particles']:>9,} {row['candidates']:>10.1f} {row['within_h']:>8.1f} "
               f"{row['warp_trips']:>10.1f} {row['warp_bodies']:>11.1f} {row['bodies_over_within']:>13.2f} "
-              f"{row['gathered_longest_list']:>12.1f} {row['iterated_searches']:>8.1f} {row['column_rounds_searches']:>12.1f} {row['column_rounds_bodies']:>10.1f}")
+              f"{row['gathered_longest_list']:>12.1f} {row['iterated_searches']:>8.1f} {row['column_rounds_searches']:>12.1f} {row['column_rounds_bodies']:>10.1f} {row['flat_trips']:>10.1f} {row['flat_bodies']:>11.1f}")
     args.out.write_text(json.dumps({"rows": rows}, indent=2) + "\n")
     print(f"wrote {args.out}")
 

@@ -64,11 +64,11 @@ def artefacts(frame: int, diag: dict, params, warned: set) -> list:
         out.append(f"frame {frame}: a particle moves at {diag['max_speed']:.3g} m/s, "
                    f"{diag['max_speed'] / fall:.2f} × the free-fall speed from the highest "
                    f"start ({fall:.3g} m/s): spray no gravity-driven flow makes, most likely "
-                   "thrown sideways at an impact: a flat face of water meeting a wall is a water hammer in a weakly "
-                   f"compressible fluid (sound speed {params.sound_speed:.3g} m/s), released at its free edge "
-                   "(benchmarks/README.md, \"The jet is the fluid's compressibility\"); water let in by an emitter "
-                   "instead of dropped as a block sprays less. The energy budget in /observables tells whether "
-                   "energy was added")
+                   "thrown sideways at an impact: a flat face of water meeting a wall throws its edge out, here a "
+                   f"water hammer (sound speed {params.sound_speed:.3g} m/s) released at its free edge, and an "
+                   "incompressible solver's jet is as fast (benchmarks/README.md, \"The jet is the fluid's "
+                   "compressibility\" and \"A peer with a solved pressure\"); water let in by an emitter instead of "
+                   "dropped as a block sprays less. The energy budget in /observables tells whether energy was added")
     if diag["energy_change"] > ENERGY_GAIN_WARNING and "energy" not in warned:
         warned.add("energy")
         cause = ('the paper\'s formulation ("muller") does not conserve energy: use "consistent"'

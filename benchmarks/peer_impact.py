@@ -98,15 +98,29 @@ def scores(x: np.ndarray, v: np.ndarray, spacing: float) -> dict:
     free_fall = math.sqrt(2 * G * (top - low))
     speed = np.linalg.norm(v, axis=2)
     risen = analysis.risen(x, spacing, 1, top)
-    return {"particles": int(x.shape[1]), "max_speed": float(speed.max()), "free_fall_speed": free_fall,
+    depth = top - low + spacing  # runup.py's H: the lattice's top layer is half a spacing below the water's top
+    return {"highest_over_H": float((x[:, :, 1].max() - low) / depth), "particles": int(x.shape[1]), "max_speed": float(speed.max()), "free_fall_speed": free_fall,
             "speed_over_free_fall": float(speed.max() / free_fall), "risen": risen,
             "risen_share": risen / x.shape[1],
             "p99_speed_over_free_fall": float(np.percentile(speed, 99, axis=1).max() / free_fall),
             "p99.9_speed_over_free_fall": float(np.percentile(speed, 99.9, axis=1).max() / free_fall)}
 
 
-def run_dfsph(directory: Path, scene_path: Path, spacing: float) -> dict:
-    scene, end, rate = peer_scene(scene_path, spacing)
+def their_scene(path: Path) -> tuple[dict, float]:
+    """One of SPlisHSPlasH's own scenes as shipped (its model paths made absolute), and its spacing 2r."""
+    scene = json.loads(path.read_text())
+    for body in scene.get("RigidBodies", []):
+        body["geometryFile"] = str((path.parent / body["geometryFile"]).resolve())
+    return scene, 2 * scene["Configuration"]["particleRadius"]
+
+
+def run_dfsph(directory: Path, scene_path: Path, spacing: float, end: float | None = None,
+              rate: float | None = None) -> dict:
+    """DFSPH on our scene at `spacing`, or on one of SPlisHSPlasH's own (a .json) with its settings to `end`."""
+    if scene_path.suffix == ".json":
+        scene, spacing = their_scene(scene_path)
+    else:
+        scene, end, rate = peer_scene(scene_path, spacing)
     path = directory / f"{scene_path.stem}_{spacing}.json"
     path.write_text(json.dumps(scene, indent=1))
     base = sph.Exec.SimulatorBase()
@@ -140,8 +154,8 @@ def run_dfsph(directory: Path, scene_path: Path, spacing: float) -> dict:
     wall = time.perf_counter() - started
     base.cleanup()
     row = scores(np.stack(xs), np.stack(vs), spacing)
-    return dict(row, max_speed_any_step=fastest[0], any_step_over_free_fall=fastest[0] / row["free_fall_speed"],
-                wall_s=wall, steps=steps[0])
+    return dict(row, spacing=spacing, max_speed_any_step=fastest[0],
+                any_step_over_free_fall=fastest[0] / row["free_fall_speed"], wall_s=wall, steps=steps[0])
 
 
 def run_voxsph(directory: Path, scene_path: Path, spacing: float) -> dict:
@@ -152,7 +166,7 @@ def run_voxsph(directory: Path, scene_path: Path, spacing: float) -> dict:
     row = scores(frames["x"], frames["v"], spacing)
     check = analysis.spray_scores(output)  # the tool's own scoring of the same file must agree
     assert abs(check["speed_over_free_fall"] - row["speed_over_free_fall"]) < 1e-4 and check["risen"] == row["risen"]
-    return dict(row, wall_s=summary["wall_s"], energy_gain=check["energy_gain"])
+    return dict(row, spacing=spacing, wall_s=summary["wall_s"], energy_gain=check["energy_gain"])
 
 
 def main():
@@ -160,6 +174,11 @@ def main():
     parser.add_argument("--scenes", default=",".join(SCENES))
     parser.add_argument("--spacings", default="0.005")
     parser.add_argument("--runs", default="dfsph,voxsph")
+    parser.add_argument("--their-scene", type=Path, default=None,
+                        help="run one of SPlisHSPlasH's own scenes as shipped (DFSPH only), e.g. "
+                             "$VENV/bin/data/Scenes/DamBreakModelDragons.json, to --end at --rate frames/s")
+    parser.add_argument("--end", type=float, default=1.2)
+    parser.add_argument("--rate", type=float, default=100.0)
     parser.add_argument("--out", type=Path, default=ROOT / "benchmarks/results/peer-impact-cpu.json")
     args = parser.parse_args()
     wp.init()
@@ -169,11 +188,19 @@ def main():
     report = {"host": "2-core CPU", "cpu": platform.processor() or platform.machine(), "date": time.strftime("%Y-%m-%d"),
               "splishsplash": f"pysplishsplash {version('pysplishsplash')}", "warp": wp.__version__, "rows": rows}
     with tempfile.TemporaryDirectory() as tmp:
+        if args.their_scene:
+            row = dict(run_dfsph(Path(tmp), args.their_scene, 0.0, args.end, args.rate), solver="dfsph",
+                       scene=args.their_scene.name, end=args.end)
+            rows.append(row)
+            args.out.write_text(json.dumps(report, indent=1) + "\n")
+            print(f"{row['scene']}: n={row['particles']:,} {row['wall_s']:.0f} s: fastest {row['speed_over_free_fall']:.2f} "
+                  f"× free fall, risen {row['risen']}, highest {row['highest_over_H']:.2f} H")
+            return
         for scene in (Path(s) for s in args.scenes.split(",")):
             for spacing in (float(s) for s in args.spacings.split(",")):
                 for name in args.runs.split(","):
                     run = run_dfsph if name == "dfsph" else run_voxsph
-                    row = dict(run(Path(tmp), scene, spacing), solver=name, scene=scene.stem, spacing=spacing)
+                    row = dict(run(Path(tmp), scene, spacing), solver=name, scene=scene.stem)
                     rows.append(row)
                     args.out.write_text(json.dumps(report, indent=1) + "\n")
                     print(f"{scene.stem:<12} {name:<7} s={spacing} n={row['particles']:>6,} {row['wall_s']:6.0f} s: "

@@ -151,10 +151,11 @@ def pair_force(d: wp.vec3, r: float, vi: wp.vec3, pi: float, rhoi: float, vj: wp
         diffusion = density_diffusion_pair(d, r, grad, rhoi, rhoj, c)
     f = grad * (pressure_term(pi, rhoi, pj, rhoj, c) * scale)
     f += (vj - vi) * wp.div_approx(c.viscosity * lap_w_viscosity(r, c), rhoj)
-    approach = wp.dot(vi - vj, d)
-    if approach < 0.0:
-        mu = wp.div_approx(c.av_h * approach, r * r + 0.01 * c.av_h * c.av_h)
-        f += grad * wp.div_approx(c.av_alpha_c0 * mu * rhoi, 0.5 * (rhoi + rhoj))
+    # approaching pairs only, without a branch: a separating pair's approach is 0 and adds exactly 0 (in a flow a
+    # warp runs the branch for nearly every pair anyway, benchmarks/README.md "the warps diverge")
+    approach = wp.min(wp.dot(vi - vj, d), 0.0)
+    mu = wp.div_approx(c.av_h * approach, r * r + 0.01 * c.av_h * c.av_h)
+    f += grad * wp.div_approx(c.av_alpha_c0 * mu * rhoi, 0.5 * (rhoi + rhoj))
     return f, diffusion, grad
 
 
@@ -206,11 +207,9 @@ def wall_pair_push(d: wp.vec3, r: float, vi: wp.vec3, pi: float, rhoi: float, rh
     (particle shifting sums it)."""
     grad = grad_w_spiky(d, r, c)
     pressure = grad * pressure_term(pi, rhoi, pressure_of(rhob, c), rhob, c)
-    friction = wp.vec3(0.0)
-    approach = wp.dot(vi, d)
-    if approach < 0.0:
-        mu = wp.div_approx(c.av_h * approach, r * r + 0.01 * c.av_h * c.av_h)
-        friction = grad * wp.div_approx(c.av_wall_alpha_c0 * mu, 0.5 * (rhoi + rhob))
+    approach = wp.min(wp.dot(vi, d), 0.0)  # approaching only, without a branch (pair_force says why)
+    mu = wp.div_approx(c.av_h * approach, r * r + 0.01 * c.av_h * c.av_h)
+    friction = grad * wp.div_approx(c.av_wall_alpha_c0 * mu, 0.5 * (rhoi + rhob))
     return pressure, friction, grad
 
 

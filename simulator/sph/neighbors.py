@@ -55,24 +55,41 @@ def count_per_cell_in_columns(x: wp.array(dtype=wp.vec3), g: CellGrid, halves: w
     rank[i] = (wp.atomic_add(halves, k // 2, 1 << shift) >> shift) & 0xFFFF
 
 
+#: threads a column in `scan_columns` (one warp: a column holds a few dozen to a few hundred cells)
+SCAN_LANES = 32
+
+
 @wp.kernel
 def scan_columns(g: CellGrid, halves: wp.array(dtype=wp.int32), column_start: wp.array(dtype=wp.int32),
                  overflow: wp.array(dtype=wp.int32)):
-    """One thread a column: its cells' counts become each cell's first slot within the column (its entry past the
-    last cell, never counted into, the column's count), which goes to column_start for the scan over columns."""
-    column = wp.tid()
+    """A block of threads a column (launch_tiled): its cells' counts become each cell's first slot within the
+    column (its entry past the last cell, never counted into, the column's count), which goes to column_start for
+    the scan over columns. Each lane sums a run of whole words (two entries share a word, so a word is one lane's),
+    the block scans the lanes' sums, and each lane rewrites its run from its share. One thread a column, looping
+    over its cells, was latency-bound: 0.33-0.37 ms at 1M particles on an H100, more than the dense table's whole
+    sort (benchmarks/README.md, "The two-level table"). The CPU runs one lane a block."""
+    column, lane = wp.tid()
     base = column * column_stride(g)
-    running = int(0)
-    for z in range(g.dims[2] + 1):
+    entries = g.dims[2] + 1
+    words_per_lane = ((entries + 1) // 2 + wp.block_dim() - 1) // wp.block_dim()
+    lo = wp.min(lane * words_per_lane * 2, entries)
+    hi = wp.min(lo + words_per_lane * 2, entries)
+    own = int(0)
+    for z in range(lo, hi):
+        k = base + z
+        own += (halves[k // 2] >> ((k % 2) * 16)) & 0xFFFF
+    running = wp.tile_extract(wp.tile_scan_exclusive(wp.tile(own)), lane)
+    for z in range(lo, hi):
         k = base + z
         shift = (k % 2) * 16
         word = halves[k // 2]
         count = (word >> shift) & 0xFFFF
         halves[k // 2] = (word & ~(0xFFFF << shift)) | ((running & 0xFFFF) << shift)
         running += count
-    column_start[column] = running
-    if running > wp.static(COLUMN_CAPACITY):
-        overflow[0] = 1
+    if lane == wp.block_dim() - 1:  # its run is empty or ends the column: running is the column's count
+        column_start[column] = running
+        if running > wp.static(COLUMN_CAPACITY):
+            overflow[0] = 1
 
 
 @functools.cache
@@ -174,8 +191,9 @@ class SortedCells:
             self.column_start.zero_()
             wp.launch(count_per_cell_in_columns, dim=n, device=self.device, inputs=[x, self.grid],
                       outputs=[self.halves, self.rank])
-            wp.launch(scan_columns, dim=self.grid.dims[0] * self.grid.dims[1], device=self.device,
-                      inputs=[self.grid, self.halves], outputs=[self.column_start, self.overflow])
+            wp.launch_tiled(scan_columns, dim=[self.grid.dims[0] * self.grid.dims[1]], device=self.device,
+                            inputs=[self.grid, self.halves], outputs=[self.column_start, self.overflow],
+                            block_dim=SCAN_LANES)
             wp.utils.array_scan(self.column_start, self.column_start, inclusive=False)
         else:
             self.cell_start.zero_()

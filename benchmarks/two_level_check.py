@@ -1,0 +1,83 @@
+"""Does the two-level cell table sort as the dense one on a GPU? (issue 17; `neighbors.scan_column_blocks` runs a
+block of SCAN_LANES threads a column there, one thread on the CPU, where tests/test_sph.py checks it.)
+
+    python benchmarks/two_level_check.py --device cuda
+
+Random points, clumped so that columns hold from none to thousands of particles, in grids whose column lengths
+(cells along z + 1) are odd and even, short and long against the lanes: both tables built from the same state;
+every slot must hold a particle of the same cell, each cell the same particles (their order within a cell follows
+the atomics, so it may differ on a GPU), and each column's first slot and cells' offsets must give the dense
+table's starts. Exits 1 on any difference.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+import numpy as np
+
+from common import ROOT  # noqa: F401,E402  (puts the repository on sys.path, quiets Warp)
+
+import warp as wp  # noqa: E402
+
+from simulator.sph.neighbors import SortedCells, make_cell_grid  # noqa: E402
+
+
+def check(device: str, n: int, upper, h: float, seed: int) -> list[str]:
+    rng = np.random.default_rng(seed)
+    upper = np.asarray(upper)
+    centres = rng.random((8, 3)) * upper
+    pts = np.clip(centres[rng.integers(0, 8, n)] + rng.normal(0, 0.08, (n, 3)) * upper, 0, upper * 0.999)
+    grid = make_cell_grid(np.zeros(3), upper, h)
+    x = wp.array(pts.astype(np.float32), dtype=wp.vec3, device=device)
+    v = wp.zeros(n, dtype=wp.vec3, device=device)
+    ids = wp.array(np.arange(n, dtype=np.int32), device=device)
+    out = []
+    for structure in (SortedCells(grid, n, device), SortedCells(grid, n, device, two_level=True)):
+        x2, v2, ids2 = wp.empty_like(x), wp.empty_like(v), wp.empty_like(ids)
+        structure.build(x, v, ids, x2, v2, ids2)
+        out.append((structure, ids2.numpy()))
+    (dense, dense_ids), (two, two_ids) = out
+    dims = np.array(grid.dims)
+    q = np.clip(np.floor((pts - np.array(grid.origin)) * grid.inv_size).astype(np.int64), 0, dims - 1)
+    cell = (q[:, 0] * dims[1] + q[:, 1]) * dims[2] + q[:, 2]
+    problems = []
+    if ((two_ids < 0) | (two_ids >= n)).any() or ((dense_ids < 0) | (dense_ids >= n)).any():
+        print(f"{device}: {n:,} points: slots left unwritten")
+        return ["slots left unwritten"]
+    if not np.array_equal(cell[dense_ids], cell[two_ids]):
+        problems.append("a slot holds particles of different cells")
+    if not np.array_equal(np.lexsort((dense_ids, cell[dense_ids])), np.lexsort((two_ids, cell[two_ids]))) or \
+            not np.array_equal(np.sort(dense_ids), np.sort(two_ids)):
+        problems.append("a cell holds different particles")
+    start = dense.cell_start.numpy()
+    stride = (dims[2] + 2) // 2 * 2
+    halves = two.halves.numpy().view(np.uint16).reshape(-1, stride)[:, :dims[2] + 1].astype(np.int64)
+    first = two.column_start.numpy()[:-1, None] + halves
+    dense_first = np.append(start[:-1].reshape(-1, dims[2]), start[1:].reshape(-1, dims[2])[:, -1:], axis=1)
+    if not np.array_equal(first, dense_first):
+        problems.append(f"{int((first != dense_first).sum())} cell starts differ from the dense table's")
+    if two.overflowed():
+        problems.append("the overflow flag is set")
+    longest = np.diff(np.append(two.column_start.numpy()[:-1], n)).max()
+    print(f"{device}: {n:,} points, grid {tuple(int(d) for d in dims)}, longest column {longest:,}: "
+          + ("; ".join(problems) or "the same"))
+    return problems
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--device", default=None)
+    args = parser.parse_args()
+    wp.init()
+    device = wp.get_device(args.device).alias
+    problems = []
+    for n, upper, h, seed in ((20_000, (1.0, 0.6, 0.45), 0.1, 1), (200_000, (2.0, 1.0, 3.1), 0.05, 2),
+                              (1_000_000, (4.0, 2.0, 0.33), 0.02, 3), (50_000, (0.5, 0.5, 0.05), 0.1, 4)):
+        problems += check(device, n, upper, h, seed)
+    sys.exit(1 if problems else 0)
+
+
+if __name__ == "__main__":
+    main()

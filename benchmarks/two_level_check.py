@@ -5,9 +5,11 @@ block of SCAN_LANES threads a column there, one thread on the CPU, where tests/t
 
 Random points, clumped so that columns hold from none to thousands of particles, in grids whose column lengths
 (cells along z + 1) are odd and even, short and long against the lanes: both tables built from the same state;
-every slot must hold a particle of the same cell, each cell the same particles (their order within a cell follows
-the atomics, so it may differ on a GPU), and each column's first slot and cells' offsets must give the dense
-table's starts. Exits 1 on any difference.
+each column's first slot and cells' offsets must give the dense table's starts, and each cell's slots the same
+particles (their order within a cell follows the atomics, so it may differ on a GPU: `same_cells`). Exits 1 on any
+difference. (The first GPU run, H200, 2026-12-25, found the starts the same in all four grids; its particle check
+compared sort permutations and host-computed cells, which a GPU's order within cells and points on cell faces
+break, so it flagged every grid: rewritten since as `same_cells`, to be run again.)
 """
 
 from __future__ import annotations
@@ -22,6 +24,14 @@ from common import ROOT  # noqa: F401,E402  (puts the repository on sys.path, qu
 import warp as wp  # noqa: E402
 
 from simulator.sph.neighbors import SortedCells, make_cell_grid  # noqa: E402
+
+
+def same_cells(start: np.ndarray, a: np.ndarray, b: np.ndarray) -> bool:
+    """Whether two sorts hold the same particles in every cell's slots start[c] … start[c + 1] − 1, in any order
+    within a cell (the GPU's atomics order them; a host-computed cell of a point on a cell face may differ from the
+    kernel's, so the dense table's own ranges decide)."""
+    slot_cell = np.repeat(np.arange(len(start) - 1), np.diff(start))
+    return bool(np.array_equal(a[np.lexsort((a, slot_cell))], b[np.lexsort((b, slot_cell))]))
 
 
 def check(device: str, n: int, upper, h: float, seed: int) -> list[str]:
@@ -40,18 +50,13 @@ def check(device: str, n: int, upper, h: float, seed: int) -> list[str]:
         out.append((structure, ids2.numpy()))
     (dense, dense_ids), (two, two_ids) = out
     dims = np.array(grid.dims)
-    q = np.clip(np.floor((pts - np.array(grid.origin)) * grid.inv_size).astype(np.int64), 0, dims - 1)
-    cell = (q[:, 0] * dims[1] + q[:, 1]) * dims[2] + q[:, 2]
     problems = []
     if ((two_ids < 0) | (two_ids >= n)).any() or ((dense_ids < 0) | (dense_ids >= n)).any():
         print(f"{device}: {n:,} points: slots left unwritten")
         return ["slots left unwritten"]
-    if not np.array_equal(cell[dense_ids], cell[two_ids]):
-        problems.append("a slot holds particles of different cells")
-    if not np.array_equal(np.lexsort((dense_ids, cell[dense_ids])), np.lexsort((two_ids, cell[two_ids]))) or \
-            not np.array_equal(np.sort(dense_ids), np.sort(two_ids)):
-        problems.append("a cell holds different particles")
     start = dense.cell_start.numpy()
+    if not same_cells(start, dense_ids, two_ids):
+        problems.append("a cell holds different particles")
     stride = (dims[2] + 2) // 2 * 2
     halves = two.halves.numpy().view(np.uint16).reshape(-1, stride)[:, :dims[2] + 1].astype(np.int64)
     first = two.column_start.numpy()[:-1, None] + halves

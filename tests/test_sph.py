@@ -359,3 +359,45 @@ def test_continuity_density_changes_as_the_summation_would(method):
     worst = np.abs(integrated - change).max()
     assert worst < 0.1 * np.abs(change).max(), (f"integrated and summed density changes differ by up to "
                                                  f"{worst:.2f} kg/m³ (largest change {np.abs(change).max():.2f})")
+
+
+def test_wall_samples_are_the_solid_voxels_next_to_free_ones_placed_at_their_centres():
+    """The wall samples hold voxel indices, not positions (wall.py: issue 17's memory): decoded on the host they
+    are the centres of exactly the solid voxels within h of a free one, padding (the domain's walls) included, in
+    float32 as a position would have been stored."""
+    from foundation.errors import ResourceError
+    from simulator.sph.wall import VOXEL_LIMIT, WallSamples
+    from simulator.sph.model import make_voxel_field
+
+    s, h = 0.02, 0.04
+    solid = np.zeros((10, 10, 10), bool)
+    solid[4:7, 3:8, 5:6] = True  # a plate in the middle
+    packed = np.packbits(solid, axis=2, bitorder="little")
+    field = make_voxel_field(packed, solid.shape, (0.0, 0.0, 0.0), s, "cpu")
+    p = SimParams(spacing=s, h=h, mass=lattice_mass(s, h, 1000.0), rest_density=1000.0, stiffness=100.0,
+                  sound_speed=10.0, viscosity=0.0, gravity=(0.0, 0.0, 0.0), dt=1e-4, dt_limit=1e-4, fixed_dt=True,
+                  frame_dt=0.01, end_time=1.0, column_height=0.1, cfl=0.4, artificial_viscosity=0.0,
+                  formulation="consistent", gradient_scale=1.0)
+    cells = make_cell_grid(np.zeros(3), np.full(3, 0.2), h)
+    wall = WallSamples(field, cells, make_constants(p, s), h, wp.get_device("cpu"))
+    # the expected samples: solid voxels (the plate, and the pad of 2 voxels around the grid) whose centre lies
+    # within h of some point of a free voxel
+    pad = 2
+    grown = np.ones((14, 14, 14), bool)
+    grown[pad:-pad, pad:-pad, pad:-pad] = solid
+    free = np.argwhere(~grown)
+    expected = []
+    for v in np.argwhere(grown):
+        gap = np.maximum(np.abs(free - v) - 0.5, 0.0)
+        if np.any((gap**2).sum(axis=1) < (h / s) ** 2):
+            expected.append(v - pad)
+    expected = np.array(expected, np.float32)
+    got = wall.positions()
+    assert got.dtype == np.float32 and len(got) == len(expected) == wall.count
+    centres = (expected + np.float32(0.5)) * np.float32(s)
+    key = lambda a: np.lexsort(a.T)  # noqa: E731
+    assert np.array_equal(got[key(got)], centres[key(centres)])
+    # a grid longer than 16-bit indices hold is refused with what to do, before anything is allocated for it
+    long = make_voxel_field(np.zeros((VOXEL_LIMIT, 1, 1), np.uint8), (VOXEL_LIMIT, 1, 1), (0.0, 0.0, 0.0), s, "cpu")
+    with pytest.raises(ResourceError, match="coarser"):
+        WallSamples(long, cells, make_constants(p, s), h, wp.get_device("cpu"))

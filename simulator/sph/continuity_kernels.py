@@ -23,8 +23,9 @@ V = m / ρ0, not DualSPHysics' m / ρ_j: the pair terms are then antisymmetric (
 stays), and a neighbour whose density has fallen (spray, down to 0.4 ρ0) does not raise the diffusion number:
 with m / ρ_j the explicit diffusion went unstable there (benchmarks/scenes/dragon_pour.toml diverged at t = 0.26 s,
 compressed 810%, at δ = 0.1). The pair term is `sph_kernels.density_diffusion_pair`, taken inside `pair_force`
-from the same positions, densities, r and ∇W of the step's start, and added by `density_rate_kernel`; it costs ~20%
-of a step at 1M particles on an H100 either way (a second pass here that read ρ_j again: 23%).
+from the same positions, densities, r and ∇W of the step's start, left in the new density's slot and added
+there by `density_rate_kernel`; it costs ~20% of a step at 1M particles on an H100 either way (a second pass here
+that read ρ_j again: 23%).
 """
 
 import functools
@@ -36,7 +37,7 @@ from .cells import CELL_REACH, CellGrid, near_samples
 from .fetch import vec3_at
 from .lanes import lane_sum
 from .sph_kernels import Constants, grad_w_spiky
-from .walks import WALL_REACH, Points, generated_kernel, lane_walk, points_of
+from .walks import WALL_REACH, Points, WallPoints, generated_kernel, lane_walk, points_of, position_of
 
 
 @wp.struct
@@ -58,9 +59,9 @@ def compression_pair(acc: RateSums, xi: wp.vec3, j: int, fluid: Points, c: Const
 
 
 @wp.func
-def wall_compression_pair(acc: RateSums, xi: wp.vec3, b: int, samples: Points, c: Constants) -> RateSums:
+def wall_compression_pair(acc: RateSums, xi: wp.vec3, b: int, samples: WallPoints, c: Constants) -> RateSums:
     """Adds v_i · ∇W_ib of wall sample b (at rest)."""
-    d = xi - vec3_at(samples.x, b)
+    d = xi - position_of(samples, b)
     acc.total += wp.dot(acc.vi, grad_w_spiky(d, length_approx(d), c))
     return acc
 
@@ -68,24 +69,25 @@ def wall_compression_pair(acc: RateSums, xi: wp.vec3, b: int, samples: Points, c
 @functools.cache
 def density_rate_kernel(method: str, lanes: int = 1):
     """ρ' = ρ + (dρ/dt + δ-SPH's rate) dt, dρ_i/dt = m Σ_j (v_i − v_j) · ∇W_ij + m_b Σ_b v_i · ∇W_ib, the fluid's
-    neighbours found by `method`; `diffusion` has one entry per particle, or none (δ = 0)."""
+    neighbours found by `method`; with δ > 0 (c.diffusion) `rho_new` holds δ-SPH's rate on entry, from the
+    acceleration pass (sph_kernels.acceleration_kernel), and each particle's entry is read before it is
+    overwritten."""
     fluid_sum = lane_walk(compression_pair, method, CELL_REACH, lanes)
     wall_sum = lane_walk(wall_compression_pair, "sorted", WALL_REACH, lanes)
 
     @generated_kernel
     def compute_density_rate(x: wp.array(dtype=wp.vec3), v: wp.array(dtype=wp.vec3),
                              first: wp.array(dtype=wp.int32), second: wp.array(dtype=wp.int32),
-                             g: CellGrid, c: Constants, wall_x: wp.array(dtype=wp.vec3),
+                             g: CellGrid, c: Constants, samples: WallPoints,
                              wall_start: wp.array(dtype=wp.int32), wall_grid: CellGrid,
                              wall_near: wp.array(dtype=wp.uint8),
-                             rho: wp.array(dtype=float), diffusion: wp.array(dtype=float), dt: float,
+                             rho: wp.array(dtype=float), dt: float,
                              rho_new: wp.array(dtype=float)):
         t = wp.tid()
         i = t // wp.static(lanes)
         lane = t - i * wp.static(lanes)  # sph_kernels.acceleration_kernel's lanes
         xi = x[i]
         fluid = points_of(x, v)
-        samples = points_of(wall_x)
         own = RateSums()
         own.vi = v[i]
         own.total = 0.0
@@ -99,8 +101,8 @@ def density_rate_kernel(method: str, lanes: int = 1):
             rate = lane_sum(rate, wp.static(lanes))
             if lane != 0:
                 return
-        if diffusion.shape[0] > 0:
-            rho_new[i] = rho[i] + (rate + diffusion[i]) * dt
+        if c.diffusion > 0.0:
+            rho_new[i] = rho[i] + (rate + rho_new[i]) * dt
         else:
             rho_new[i] = rho[i] + rate * dt
 

@@ -12,7 +12,8 @@ from . import gradient_kernels as gk
 
 class GradientCalibration:
     """scale: (1,) the correction the acceleration kernels read, starting at params.gradient_scale; trace: (N,)
-    each particle's measured trace (−1 where its support is not full), for tests and diagnostics."""
+    each particle's measured trace (−1 where its support is not full) in the array the last `measure` was lent,
+    for tests and diagnostics (valid until the solver's next step writes that array)."""
 
     def __init__(self, params, constants, n: int, device):
         self.enabled = params.formulation == "consistent"  # the paper's formulation is kept as written
@@ -21,13 +22,16 @@ class GradientCalibration:
         self.device = device
         self.lattice_scale = params.gradient_scale
         self.scale = wp.array([params.gradient_scale], dtype=float, device=device)
-        self.trace = wp.full(n, -1.0, dtype=float, device=device)
+        self.trace = None
         self.totals = wp.zeros(2, dtype=float, device=device)
 
-    def measure(self, x, neighbors, cells, wall):
-        """Measure on positions `x`, for which `neighbors`' lists are current; `wall`: the WallSamples."""
+    def measure(self, x, neighbors, cells, wall, trace):
+        """Measure on positions `x`, for which `neighbors`' lists are current; `wall`: the WallSamples; `trace`: an
+        array of at least n floats that nothing reads until the next step, where the per-particle traces go (the
+        solver lends its spare density buffer: 4 B a particle less than an array of their own)."""
         if not self.enabled or self.n == 0:
             return
+        self.trace = trace
         kernel = gk.trace_kernel(neighbors.name)
         wp.launch(kernel, dim=self.n, device=self.device,
                   inputs=[x, *neighbors.arrays(), cells, self.constants, *wall.ranges()], outputs=[self.trace])

@@ -102,11 +102,12 @@ class Solver:
                            wp.array(padded(np.arange(self.n, dtype=np.int32), cap, -1), device=dev), rho[0])
         self.scratch = State(wp.empty(cap, dtype=wp.vec3, device=dev), wp.empty(cap, dtype=wp.vec3, device=dev),
                              wp.empty(cap, dtype=wp.int32, device=dev), rho[-1])
-        # δ-SPH's share of the rate, from the acceleration pass (none when δ = 0)
-        self.diffusion = wp.zeros(cap if self.continuity and params.density_diffusion > 0 else 0, dtype=float,
-                                  device=dev)
         self.gradient = GradientCalibration(params, self.model.constants, cap, dev)
         self.gradient.n = self.n
+        # where the measurement writes each particle's trace: the spare buffer's continuity density, which nothing
+        # reads before the next sort or step overwrites it (_measure_gradient); the summation's density is one
+        # array both buffers share, so it gets an array of its own
+        self._traces = wp.empty(cap if self.gradient.enabled and not self.continuity else 0, dtype=float, device=dev)
         self.contacts = wp.zeros(2, dtype=wp.int32, device=dev)  # [wall contacts, rescued from a solid voxel]
         self.diag_float = wp.zeros(4, dtype=float, device=dev)
         self.diag_int = wp.zeros(2, dtype=wp.int32, device=dev)
@@ -152,7 +153,10 @@ class Solver:
     def _measure_gradient(self):
         """The gradient correction on the positions the neighbour lists were built for (the start of the last
         step, whose buffer no later step has overwritten yet)."""
-        self.gradient.measure(self.listed.x, self.neighbors, self.model.cells, self.model.wall)
+        # the spare buffer's densities: after a step those of its start (the listed state's, which nothing reads
+        # again), after a sort the unsorted copy's
+        traces = self.scratch.rho if self.continuity else self._traces
+        self.gradient.measure(self.listed.x, self.neighbors, self.model.cells, self.model.wall, traces)
 
     def _step(self, dt: float):
         """One step from `fluid` into `scratch`, which then swap: neighbours and densities, forces and
@@ -169,7 +173,7 @@ class Solver:
         fused = self.collision == "swept" and self.inlets is None
         wp.launch(sk.acceleration_kernel(self.neighbors.name, lanes, fused), dim=n * lanes, device=dev,
                   inputs=[src.x, src.v, src.rho, *lists, g, c, *wall.with_density(), self.gradient.scale, dt, m.field],
-                  outputs=[self.diffusion, dst.x, dst.v, self.contacts])
+                  outputs=[dst.rho, dst.x, dst.v, self.contacts])  # dst.rho: δ-SPH's rate (with continuity)
         if self.inlets is not None:
             wp.launch(ik.impose_inflow, dim=n, device=dev,
                       inputs=[src.x, src.ids, self.inlets, 0.5 * m.params.spacing, dt, c, self.inlet_of],
@@ -182,7 +186,7 @@ class Solver:
                       outputs=[self.contacts])
         if self.continuity:  # with the velocities after the kick (continuity_kernels.py says why)
             wp.launch(dk.density_rate_kernel(self.neighbors.name, lanes), dim=n * lanes, device=dev,
-                      inputs=[src.x, dst.v, *lists, g, c, *wall.ranges(), wall.near, src.rho, self.diffusion, dt],
+                      inputs=[src.x, dst.v, *lists, g, c, *wall.ranges(), wall.near, src.rho, dt],
                       outputs=[dst.rho])
         if self.observers is not None:
             self.observers.tick()
@@ -326,7 +330,11 @@ class Solver:
         measurement's, the voxel field's. Benchmarks report the total per particle (issue 17: ≤ 100 B)."""
         parts = {"particles": (self, self.fluid, self.scratch), "neighbours": (self.neighbors,),
                  "wall_samples": (self.model.wall,), "gradient": (self.gradient,)}
-        out = {name: sum(array_bytes(a) for a in held_arrays(*owners)) for name, owners in parts.items()}
+        counted, out = set(), {}
+        for name, owners in parts.items():  # an array lent to a later part (the gradient's traces) counts once
+            arrays = [a for a in held_arrays(*owners) if id(a) not in counted]
+            counted.update(id(a) for a in arrays)
+            out[name] = sum(array_bytes(a) for a in arrays)
         out["voxels"] = array_bytes(self.model.field.bits)
         out["total"] = sum(out.values())
         return out

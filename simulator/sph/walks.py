@@ -2,9 +2,10 @@
 
 A pair interaction is a wp.func `pair(acc, xi, j, points, c) -> acc`: `acc` is what particle i carries through its
 walk (its own values and its sums, a struct or a number), `j` a neighbour candidate's index in `points` (a
-`Points` struct: the fluid or the wall samples), `c` the run's constants. `stencil_walk(pair, method)` makes the
-wp.func that folds the pair over every point in the cells within reach of x_i, by either neighbour method
-(neighbors.py); `column_walk` over one (x, y) column of that stencil (a probe spreads its columns over threads).
+`Points` struct, the fluid, or a `WallPoints`, the wall samples; `position_of(points, j)` reads either), `c` the
+run's constants. `stencil_walk(pair, method)` makes the wp.func that folds the pair over every point in the cells
+within reach of x_i, by either neighbour method (neighbors.py); `column_walk` over one (x, y) column of that
+stencil (a probe spreads its columns over threads).
 
 - "sorted": points sorted by the fluid's cells, cell c's from start[c] to start[c + 1] (both arrays are `start`:
   the second is not read); cells along z are adjacent in memory, so a column of 2 CELL_REACH + 1 cells is one
@@ -31,7 +32,7 @@ import warp as wp
 from ..config.numerics import NEIGHBORS as METHODS
 from .approx import sqrt_approx
 from .cells import CELL_REACH, CellGrid, cell_index, cell_of, column_first, in_cells
-from .fetch import int_at
+from .fetch import int_at, vec3_at, voxel_at
 
 #: what every generated kernel is compiled with beyond the defaults: wp.kernel's keywords (`module_options`, e.g.
 #: {"fast_math": True}; `cuda_max_registers`). Empty for runs; a benchmark sets it before the first kernel is made
@@ -50,6 +51,36 @@ class Points:
     x: wp.array(dtype=wp.vec3)
     v: wp.array(dtype=wp.vec3)
     rho: wp.array(dtype=float)
+
+
+@wp.struct
+class WallPoints:
+    """The wall samples as a pair reads them: each one's voxel (i, j, k) in 16 bits an axis, whose centre is the
+    sample's position (6 B a sample, where a position takes 12: wall.py), the voxel grid's origin [m] and voxel
+    size [m] to place it, and their densities [kg/m³]."""
+
+    voxel: wp.array(dtype=wp.vec3s)
+    origin: wp.vec3
+    size: float
+    rho: wp.array(dtype=float)
+
+
+@wp.func
+def voxel_centre(k: wp.vec3s, origin: wp.vec3, size: float) -> wp.vec3:
+    """The centre of voxel k [m], as the samples were always placed (the same float32 arithmetic)."""
+    return origin + wp.vec3(float(k[0]) + 0.5, float(k[1]) + 0.5, float(k[2]) + 0.5) * size
+
+
+@wp.func
+def position_of(points: Points, j: int) -> wp.vec3:
+    """Point j's position [m]: a fluid particle's as stored, a wall sample's from its voxel (the pair functions
+    that serve both read it so)."""
+    return vec3_at(points.x, j)
+
+
+@wp.func
+def position_of(points: WallPoints, j: int) -> wp.vec3:  # noqa: F811  (a wp.func overload)
+    return voxel_centre(voxel_at(points.voxel, j), points.origin, points.size)
 
 
 @wp.func

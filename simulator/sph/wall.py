@@ -11,17 +11,26 @@ import math
 
 import numpy as np
 import warp as wp
+from foundation.errors import ResourceError
 
 from . import wall_kernels as wk
 from .neighbors import SortedCells, make_cell_grid
-from .walks import WALL_REACH
+from .walks import WALL_REACH, WallPoints
+
+#: the most voxels along an axis (padding included) the wall samples' 16-bit voxel indices hold
+VOXEL_LIMIT = 32767
 
 
 class WallSamples:
-    """Solid voxels within h of a free voxel, as boundary particles at rest. x: (B,) centres sorted by cell [m];
-    rho: (B,) their densities [kg/m³] after `update`; grid: their cells (edge h, walks.WALL_REACH); start: their
-    cell ranges there (cell c's samples from start[c] to start[c + 1]); near: (cells,) uint8, 1 where a sample is
-    within reach of the cell (`wall_kernels.mark_cells_near_samples`)."""
+    """Solid voxels within h of a free voxel, as boundary particles at rest at their centres. voxel: (B,) their
+    voxels (i, j, k), int16, sorted by cell (`positions()`: the centres [m]); rho: (B,) their densities [kg/m³]
+    after `update`; points: both as the kernels read them (walks.WallPoints); grid: their cells (edge h,
+    walks.WALL_REACH); start: their cell ranges there (cell c's samples from start[c] to start[c + 1]); near:
+    (cells,) uint8, 1 where a sample is within reach of the cell (`wall_kernels.mark_cells_near_samples`).
+
+    Why voxels and not positions: a sample is a voxel's centre, so its voxel says where it is in 6 B where a
+    position takes 12 (benchmarks/memory.py: 4.4 B a particle in dragon_box at 1M, issue 17's ≤ 100 B), and the
+    walks place it with the same float32 arithmetic the positions were made with: the same numbers to the bit."""
 
     def __init__(self, field, cells, constants, h: float, device):
         self.device = device
@@ -29,6 +38,10 @@ class WallSamples:
         self.cells = cells
         pad = math.ceil(h * field.inv_size)
         padded = [field.dims[a] + 2 * pad for a in range(3)]
+        if max(field.dims[a] + pad for a in range(3)) > VOXEL_LIMIT:
+            raise ResourceError(f"the voxel grid {tuple(field.dims)} has more than {VOXEL_LIMIT} voxels along an axis "
+                             f"(with {pad} of padding): the wall samples hold 16-bit voxel indices; voxelize the scene "
+                             f"coarser (a larger voxel size)")
         voxels = padded[0] * padded[1] * padded[2]
         is_sample = wp.empty(voxels, dtype=wp.int32, device=device)
         slot = wp.empty(voxels, dtype=wp.int32, device=device)
@@ -36,18 +49,22 @@ class WallSamples:
         wp.utils.array_scan(is_sample, slot, inclusive=False)
         self.count = int(slot[-1:].numpy()[0] + is_sample[-1:].numpy()[0])  # two values read back, at setup
         unsorted = wp.empty(self.count, dtype=wp.vec3, device=device)
+        unsorted_flat = wp.empty(self.count, dtype=wp.int32, device=device)  # their flat indices in the padded grid
         wp.launch(wk.gather_wall_samples, dim=voxels, device=device, inputs=[field, pad, is_sample, slot],
-                  outputs=[unsorted])
+                  outputs=[unsorted, unsorted_flat])
         # cells of their own, of edge h (walks.WALL_REACH), over the fluid's grid's box
         lower = np.array(cells.origin, float)
         self.grid = make_cell_grid(lower, lower + np.array(cells.dims, float) / cells.inv_size, h, WALL_REACH)
         order = SortedCells(self.grid, self.count, device)
-        self.x = wp.empty(self.count, dtype=wp.vec3, device=device)
+        self.voxel = wp.empty(self.count, dtype=wp.vec3s, device=device)
         if self.count:
-            # the sort carries velocities and ids along; samples have neither, so zeros go with them
+            # the sort carries velocities and ids along: no velocities (zeros go with them), their flat indices
+            # as the ids, from which each sorted sample's voxel
             zeros_v = wp.zeros(self.count, dtype=wp.vec3, device=device)
-            zeros_i = wp.zeros(self.count, dtype=wp.int32, device=device)
-            order.build(unsorted, zeros_v, zeros_i, self.x, wp.empty_like(zeros_v), wp.empty_like(zeros_i))
+            flat = wp.empty_like(unsorted_flat)
+            order.build(unsorted, zeros_v, unsorted_flat, wp.empty_like(unsorted), wp.empty_like(zeros_v), flat)
+            wp.launch(wk.voxels_of_samples, dim=self.count, device=device, inputs=[field, pad, flat],
+                      outputs=[self.voxel])
         else:
             order.cell_start.zero_()
         self.start = order.cell_start  # cell c's samples from start[c] to start[c + 1] (walks.py)
@@ -57,23 +74,34 @@ class WallSamples:
         self.near = wp.empty(cells_h, dtype=wp.uint8, device=device)
         wp.launch(wk.mark_cells_near_samples, dim=cells_h, device=device, inputs=[self.start, self.grid],
                   outputs=[self.near])
+        self.rho = wp.empty(self.count, dtype=float, device=device)
+        self.points = WallPoints()
+        self.points.voxel = self.voxel
+        self.points.origin = field.origin
+        self.points.size = field.size
+        self.points.rho = self.rho
         self.rho_static = wp.empty(self.count, dtype=float, device=device)
-        wp.launch(wk.compute_wall_static_density, dim=self.count, device=device, inputs=[self.x, field, constants],
+        wp.launch(wk.compute_wall_static_density, dim=self.count, device=device, inputs=[self.points, field, constants],
                   outputs=[self.rho_static])
-        self.rho = wp.clone(self.rho_static)
+        wp.copy(self.rho, self.rho_static)
+
+    def positions(self) -> np.ndarray:
+        """(B, 3) float32: the samples' centres [m] on the host, as the kernels place them (walks.voxel_centre)."""
+        centre = self.voxel.numpy().astype(np.float32) + np.float32(0.5)
+        return np.asarray(self.points.origin, np.float32) + centre * np.float32(self.points.size)
 
     def ranges(self):
-        """(x, start, grid): what the fluid's density kernels take."""
-        return self.x, self.start, self.grid
+        """(points, start, grid): what the fluid's density kernels take."""
+        return self.points, self.start, self.grid
 
     def with_density(self):
-        """(x, rho, start, grid, near): what the fluid's acceleration kernel takes."""
-        return self.x, self.rho, self.start, self.grid, self.near
+        """(points, start, grid, near): what the fluid's acceleration kernel takes."""
+        return self.points, self.start, self.grid, self.near
 
     def update(self, fluid_x, neighbors, lanes: int = 1):
         """ρ_b of every sample for the fluid at fluid_x, found through `neighbors` (its lists are current);
         `lanes` threads a sample (lanes.py: the step's, chosen from the fluid's count)."""
         kernel = wk.wall_density_kernel(neighbors.name, lanes)
         wp.launch(kernel, dim=self.count * lanes, device=self.device,
-                  inputs=[self.x, self.rho_static, fluid_x, *neighbors.arrays(), self.cells, self.constants],
+                  inputs=[self.points, self.rho_static, fluid_x, *neighbors.arrays(), self.cells, self.constants],
                   outputs=[self.rho])

@@ -45,9 +45,10 @@ def check(device: str, n: int, upper, h: float, seed: int) -> list[str]:
     ids = wp.array(np.arange(n, dtype=np.int32), device=device)
     out = []
     for structure in (SortedCells(grid, n, device), SortedCells(grid, n, device, two_level=True)):
-        x2, v2, ids2 = wp.empty_like(x), wp.empty_like(v), wp.empty_like(ids)
-        structure.build(x, v, ids, x2, v2, ids2)
-        out.append((structure, ids2.numpy()))
+        moved = wp.clone(ids)  # sorted in place, and x and v consumed (neighbors.SortedCells.build)
+        structure.build(wp.clone(x), wp.clone(v), moved, wp.empty_like(x), wp.empty_like(v),
+                        wp.empty(n, dtype=float, device=device))
+        out.append((structure, moved.numpy()))
     (dense, dense_ids), (two, two_ids) = out
     dims = np.array(grid.dims)
     problems = []

@@ -162,9 +162,10 @@ def test_neighbor_walks_find_every_point_within_h(method, reach):
     x = wp.array(pts.astype(np.float32), dtype=wp.vec3, device="cpu")
     v = wp.zeros(n, dtype=wp.vec3, device="cpu")
     ids = wp.array(np.arange(n, dtype=np.int32), device="cpu")
-    x2, v2, ids2 = wp.empty_like(x), wp.empty_like(v), wp.empty_like(ids)
-    reordered = structure.build(x, v, ids, x2, v2, ids2)
-    xs, order = (x2, ids2.numpy()) if reordered else (x, np.arange(n))
+    x2, v2, rho2 = wp.empty_like(x), wp.empty_like(v), wp.empty(n, dtype=float, device="cpu")
+    x_in = wp.clone(x)  # a sort consumes its input (neighbors.SortedCells.build)
+    reordered = structure.build(x_in, v, ids, x2, v2, rho2)
+    xs, order = (x2, ids.numpy()) if reordered else (x, np.arange(n))
     p32 = xs.numpy().astype(np.float64)
     queries = np.concatenate([p32, queries_outside.astype(np.float32)])
     out = wp.full((len(queries), 200), -1, dtype=wp.int32, device="cpu")
@@ -207,9 +208,10 @@ def test_two_level_table_sorts_as_the_dense_one_in_less_memory():
     dense, two = SortedCells(grid, n, "cpu"), SortedCells(grid, n, "cpu", two_level=True)
     sorted_ids = []
     for structure in (dense, two):
-        x2, v2, ids2 = wp.empty_like(x), wp.empty_like(v), wp.empty_like(ids)
-        structure.build(x, v, ids, x2, v2, ids2)
-        sorted_ids.append(ids2.numpy())
+        moved = wp.clone(ids)  # sorted in place, and x and v consumed (neighbors.SortedCells.build)
+        structure.build(wp.clone(x), wp.clone(v), moved, wp.empty_like(x), wp.empty_like(v),
+                        wp.empty(n, dtype=float, device="cpu"))
+        sorted_ids.append(moved.numpy())
     assert np.array_equal(*sorted_ids), "the two tables sort the particles differently"
     dense_bytes = dense.cell_start.capacity
     two_bytes = two.halves.capacity + two.column_start.capacity
@@ -222,7 +224,7 @@ def test_two_level_table_sorts_as_the_dense_one_in_less_memory():
     xc = wp.array(column + 0.01, dtype=wp.vec3, device="cpu")
     vc, idc = wp.zeros(crowd, dtype=wp.vec3, device="cpu"), wp.array(np.arange(crowd, dtype=np.int32), device="cpu")
     full = SortedCells(grid, crowd, "cpu", two_level=True)
-    full.build(xc, vc, idc, wp.empty_like(xc), wp.empty_like(vc), wp.empty_like(idc))
+    full.build(xc, vc, idc, wp.empty_like(xc), wp.empty_like(vc), wp.empty(crowd, dtype=float, device="cpu"))
     assert full.overflowed(), f"{crowd} particles in one column did not raise the overflow flag"
 
 
@@ -239,8 +241,8 @@ def test_lanes_share_the_stencil_without_gap_or_overlap(method, reach, lanes):
     structure = make_neighbors(method, grid, n, "cpu")
     x = wp.array(pts.astype(np.float32), dtype=wp.vec3, device="cpu")
     v, ids = wp.zeros(n, dtype=wp.vec3, device="cpu"), wp.array(np.arange(n, dtype=np.int32), device="cpu")
-    x2, v2, ids2 = wp.empty_like(x), wp.empty_like(v), wp.empty_like(ids)
-    xs = x2 if structure.build(x, v, ids, x2, v2, ids2) else x
+    x2, v2, rho2 = wp.empty_like(x), wp.empty_like(v), wp.empty(n, dtype=float, device="cpu")
+    xs = x2 if structure.build(wp.clone(x), v, ids, x2, v2, rho2) else x
     p = xs.numpy()
     out = wp.full((n * lanes, 200), -1, dtype=wp.int32, device="cpu")
     visited = wp.full((n * lanes, 400), -1, dtype=wp.int32, device="cpu")

@@ -92,31 +92,56 @@ def scan_columns(g: CellGrid, halves: wp.array(dtype=wp.int32), column_start: wp
             overflow[0] = 1
 
 
+@wp.func_native("""asm volatile("" ::: "memory"); ((int*)a.data)[i * 3] = value;""")
+def store_in_own_slot(a: wp.array2d(dtype=wp.int32), i: int, value: int):
+    """a[i, 0] = value, after every load above it (a compiler barrier): `a` views an array this thread has just
+    read slot i of as another type, and nothing may read that slot again from memory after the store."""
+    ...
+
+
 @functools.cache
 def reorder_kernel(two_level: bool = False):
-    """The state to its slot by cell, `rho` too when it has entries (a carried density: the continuity's): the
-    cell's first slot (the dense table's `first`, or the two-level one's `column_first`) plus the particle's rank
-    in it. The cell is found again rather than kept from the count (4 B a particle less, for a few flops)."""
+    """Positions and velocities to their slot by cell: the cell's first slot (the dense table's `first`, or the
+    two-level one's `column_first`) plus the particle's rank in it; the slot is then left in the first word of the
+    particle's own (already read) position, for `scatter_by_slot`. The cell is found again rather than kept from
+    the count (4 B a particle less, for a few flops)."""
 
     @wp.kernel(module="unique")
     def reorder_by_cell(g: CellGrid, rank: wp.array(dtype=wp.int32), first: wp.array(dtype=wp.int32),
                         second: wp.array(dtype=wp.int32), x: wp.array(dtype=wp.vec3), v: wp.array(dtype=wp.vec3),
-                        ids: wp.array(dtype=wp.int32), rho: wp.array(dtype=float), x_out: wp.array(dtype=wp.vec3),
-                        v_out: wp.array(dtype=wp.vec3), ids_out: wp.array(dtype=wp.int32),
-                        rho_out: wp.array(dtype=float)):
+                        x_out: wp.array(dtype=wp.vec3), v_out: wp.array(dtype=wp.vec3),
+                        slot: wp.array2d(dtype=wp.int32)):
         i = wp.tid()
-        c = cell_of(x[i], g)
+        xi = x[i]
+        vi = v[i]
+        c = cell_of(xi, g)
         if wp.static(two_level):
             dst = column_first(first, second, g, c[0], c[1], c[2]) + rank[i]
         else:
             dst = first[cell_index(c, g)] + rank[i]
-        x_out[dst] = x[i]
-        v_out[dst] = v[i]
-        ids_out[dst] = ids[i]
-        if rho.shape[0] > 0:
-            rho_out[dst] = rho[i]
+        x_out[dst] = xi
+        v_out[dst] = vi
+        store_in_own_slot(slot, i, dst)
 
     return reorder_by_cell
+
+
+@wp.kernel
+def scatter_by_slot(slot: wp.array2d(dtype=wp.int32), rho: wp.array(dtype=float), ids: wp.array(dtype=wp.int32),
+                    rho_out: wp.array(dtype=float), ids_moved: wp.array2d(dtype=wp.int32)):
+    """The density (when carried: rho has entries) and the id to the slot `reorder_by_cell` left: the id into the
+    first word of that slot of a spent velocity array (`take_ids` brings it home)."""
+    i = wp.tid()
+    dst = slot[i, 0]
+    if rho.shape[0] > 0:
+        rho_out[dst] = rho[i]
+    ids_moved[dst, 0] = ids[i]
+
+
+@wp.kernel
+def take_ids(ids_moved: wp.array2d(dtype=wp.int32), ids: wp.array(dtype=wp.int32)):
+    i = wp.tid()
+    ids[i] = ids_moved[i, 0]
 
 
 def make_cell_grid(lower, upper, h: float, reach: int = CELL_REACH) -> CellGrid:
@@ -143,7 +168,7 @@ class LinkedCells:
         self.next = wp.empty(n, dtype=wp.int32, device=device)
         self.device = device
 
-    def build(self, x, v, ids, x_out, v_out, ids_out, rho=None, rho_out=None, n=None):
+    def build(self, x, v, ids, x_out, v_out, rho_out, rho=None, n=None):
         """Fills the lists for the first n (default all) positions x; leaves the state where it is (returns False:
         nothing reordered)."""
         self.head.fill_(-1)
@@ -177,20 +202,32 @@ class SortedCells:
             # counted into, then scanned in place: one entry more than cells, never counted into, so that the
             # exclusive scan ends with the last cell's end, n (4 B a cell less than counts apart)
             self.cell_start = wp.empty(cells + 1, dtype=wp.int32, device=device)
-        self.rank = wp.empty(n, dtype=wp.int32, device=device)
         self.no_density = wp.empty(0, dtype=float, device=device)  # what the reorder gets when none is carried
         self.device = device
+        self._views = {}  # (array, dtype) -> its view as that type (the buffers alternate: a few arrays)
 
-    def build(self, x, v, ids, x_out, v_out, ids_out, rho=None, rho_out=None, n=None):
-        """Sorts the first n (default all) of x, v, ids (and rho, when given) by cell into the *_out arrays
-        (returns True: the caller swaps them in)."""
+    def _view(self, a: wp.array, dtype) -> wp.array:
+        key = (a.ptr, a.shape, dtype)
+        if key not in self._views:
+            self._views[key] = a.view(dtype)
+        return self._views[key]
+
+    def build(self, x, v, ids, x_out, v_out, rho_out, rho=None, n=None):
+        """Sorts the first n (default all) of x, v (and rho, when given) by cell into x_out, v_out (rho_out), and
+        ids in place (returns True: the caller swaps x_out etc. in).
+
+        No array of its own a particle: the ranks in the cells go into rho_out (needed even when rho is not
+        carried: a summation's density, recomputed after the sort, serves), each particle's slot into its own
+        spent position, the ids through the spent velocities. So x and v are left holding scratch: a sort
+        consumes the state it sorts, which the solver's spare buffer then is (8 B a particle less than a rank
+        array and a second id array, for two more launches)."""
         n = x.shape[0] if n is None else n
-        none = self.no_density
+        rank = self._view(rho_out, wp.int32)
         if self.two_level:
             self.halves.zero_()
             self.column_start.zero_()
             wp.launch(count_per_cell_in_columns, dim=n, device=self.device, inputs=[x, self.grid],
-                      outputs=[self.halves, self.rank])
+                      outputs=[self.halves, rank])
             wp.launch_tiled(scan_columns, dim=[self.grid.dims[0] * self.grid.dims[1]], device=self.device,
                             inputs=[self.grid, self.halves], outputs=[self.column_start, self.overflow],
                             block_dim=SCAN_LANES)
@@ -198,11 +235,14 @@ class SortedCells:
         else:
             self.cell_start.zero_()
             wp.launch(count_per_cell, dim=n, device=self.device, inputs=[x, self.grid],
-                      outputs=[self.cell_start, self.rank])
+                      outputs=[self.cell_start, rank])
             wp.utils.array_scan(self.cell_start, self.cell_start, inclusive=False)  # CUB's scan works in place
+        slot, ids_moved = self._view(x, wp.int32), self._view(v, wp.int32)
         wp.launch(reorder_kernel(self.two_level), dim=n, device=self.device,
-                  inputs=[self.grid, self.rank, *self.arrays(), x, v, ids, none if rho is None else rho],
-                  outputs=[x_out, v_out, ids_out, none if rho_out is None else rho_out])
+                  inputs=[self.grid, rank, *self.arrays(), x, v], outputs=[x_out, v_out, slot])
+        wp.launch(scatter_by_slot, dim=n, device=self.device,
+                  inputs=[slot, self.no_density if rho is None else rho, ids], outputs=[rho_out, ids_moved])
+        wp.launch(take_ids, dim=n, device=self.device, inputs=[ids_moved], outputs=[ids])
         return True
 
     def arrays(self):

@@ -92,7 +92,9 @@ class Solver:
         self.neighbors = make_neighbors(neighbors, self.model.cells, cap, dev)
         # two buffers: `fluid` holds the state, `scratch` takes a step's output (or the sort's copy) and then
         # swaps with it; `listed` is the one the neighbour lists were last built for. The continuity density is
-        # carried per buffer (starting at ρ0, or `densities`); the summation's is one array both share.
+        # carried per buffer (starting at ρ0, or `densities`); the summation's is one array both share, and so
+        # are the ids (the sort moves them in place, a step leaves them: slot k of the new state holds the
+        # particle slot k held).
         self.continuity = params.density == "continuity"
         rho = [wp.full(cap, params.rest_density, dtype=float, device=dev) for _ in range(1 + self.continuity)]
         if densities is not None and self.continuity:  # the start's densities (N,) [kg/m³]; default ρ0
@@ -101,7 +103,7 @@ class Solver:
                            wp.array(padded(np.asarray(velocities, np.float32).reshape(-1, 3), cap), dtype=wp.vec3, device=dev),
                            wp.array(padded(np.arange(self.n, dtype=np.int32), cap, -1), device=dev), rho[0])
         self.scratch = State(wp.empty(cap, dtype=wp.vec3, device=dev), wp.empty(cap, dtype=wp.vec3, device=dev),
-                             wp.empty(cap, dtype=wp.int32, device=dev), rho[-1])
+                             self.fluid.ids, rho[-1])
         self.gradient = GradientCalibration(params, self.model.constants, cap, dev)
         self.gradient.n = self.n
         # where the measurement writes each particle's trace: the spare buffer's continuity density, which nothing
@@ -133,8 +135,9 @@ class Solver:
         """Neighbour lists and densities (fluid and wall samples) of the current state, which the sort (when the
         method reorders) first copies into the scratch buffer by cell: that copy is the state then. Returns it."""
         s, spare = self.fluid, self.scratch
-        carried = (s.rho, spare.rho) if self.continuity else (None, None)
-        if self.neighbors.build(s.x, s.v, s.ids, spare.x, spare.v, spare.ids, *carried, n=self.n):
+        # the sort leaves s.x and s.v spent (neighbors.SortedCells.build): s is the spare buffer after it
+        if self.neighbors.build(s.x, s.v, s.ids, spare.x, spare.v, spare.rho, s.rho if self.continuity else None,
+                                n=self.n):
             self.fluid, self.scratch = spare, s
         s, m = self.fluid, self.model
         if not self.continuity:
@@ -190,7 +193,6 @@ class Solver:
                       outputs=[dst.rho])
         if self.observers is not None:
             self.observers.tick()
-        dst.ids, src.ids = src.ids, dst.ids  # slot k of the new state holds the particle slot k held
         self.fluid, self.scratch = dst, src
 
     def _pair(self, dt: float):
@@ -211,10 +213,10 @@ class Solver:
         pairs, odd = divmod(steps, 2)
         if pairs and use_graph and self.device.is_cuda:
             # a graph replays the arrays it was captured on, and an odd step leaves the state in others: with
-            # linked lists the state's buffer flips every step, with the sort the two id arrays swap
+            # linked lists the state's buffer flips every step
             # launches hold n; a graph captured without observers (settling, pipeline/settle.py) has none of their
             # kernels, and one with them samples into their buffers: neither may stand in for the other
-            key = (dt, id(self.fluid), id(self.fluid.ids), self.n, lanes_for(self.n, self.device),
+            key = (dt, id(self.fluid), self.n, lanes_for(self.n, self.device),
                    self.observers is not None)
             if key not in self._graphs:
                 self._graphs[key] = (self._capture(dt), self.listed)
@@ -235,13 +237,13 @@ class Solver:
     def _capture(self, dt: float):
         # capturing records the launches without running them, but the Python side of the two steps runs: a pair
         # brings it back to where it started, a capture that fails half-way must be undone
-        saved = (self.fluid, self.scratch, self.listed, self.fluid.ids, self.scratch.ids)
+        saved = (self.fluid, self.scratch, self.listed)
         try:
             with wp.ScopedCapture(device=self.device) as capture:
                 self._pair(dt)
             return capture.graph
         except Exception:  # capture unsupported here (driver, allocator): plain launches work the same
-            self.fluid, self.scratch, self.listed, self.fluid.ids, self.scratch.ids = saved
+            self.fluid, self.scratch, self.listed = saved
             return None
 
     def sample_now(self) -> None:
@@ -441,6 +443,8 @@ class Solver:
             self._keep = wp.empty(self.capacity, dtype=wp.int32, device=self.device)
             self._slot = wp.empty(self.capacity, dtype=wp.int32, device=self.device)
             self._removed = wp.zeros(3, dtype=wp.float64, device=self.device)
+            self._kept_ids = wp.empty(self.capacity, dtype=wp.int32, device=self.device)  # both states' one id
+            # array cannot take its own compaction
             self._no_density = wp.empty(0, dtype=float, device=self.device)
         key = (np.asarray(lower, np.float32).tobytes(), np.asarray(upper, np.float32).tobytes())
         if self._boxes[0] != key:  # the sinks are fixed: uploaded once
@@ -457,7 +461,8 @@ class Solver:
         wp.launch(ik.compact_kept, dim=n, device=dev,
                   inputs=[self._keep, self._slot, src.x, src.v, src.ids, src.rho, self.model.constants, self.floor,
                           self.gradient.scale],
-                  outputs=[dst.x, dst.v, dst.ids, rho_out, self._removed])
+                  outputs=[dst.x, dst.v, self._kept_ids, rho_out, self._removed])
+        wp.copy(src.ids, self._kept_ids, count=left)
         self.fluid, self.scratch = dst, src
         self._resize(left)
         return n - left, float(self._removed.numpy().sum())

@@ -59,11 +59,11 @@ class WallSamples:
         self.voxel = wp.empty(self.count, dtype=wp.vec3s, device=device)
         if self.count:
             # the sort carries velocities and ids along: no velocities (zeros go with them), their flat indices
-            # as the ids, from which each sorted sample's voxel
+            # as the ids (sorted in place), from which each sorted sample's voxel
             zeros_v = wp.zeros(self.count, dtype=wp.vec3, device=device)
-            flat = wp.empty_like(unsorted_flat)
-            order.build(unsorted, zeros_v, unsorted_flat, wp.empty_like(unsorted), wp.empty_like(zeros_v), flat)
-            wp.launch(wk.voxels_of_samples, dim=self.count, device=device, inputs=[field, pad, flat],
+            order.build(unsorted, zeros_v, unsorted_flat, wp.empty_like(unsorted), wp.empty_like(zeros_v),
+                        wp.empty(self.count, dtype=float, device=device))
+            wp.launch(wk.voxels_of_samples, dim=self.count, device=device, inputs=[field, pad, unsorted_flat],
                       outputs=[self.voxel])
         else:
             order.cell_start.zero_()

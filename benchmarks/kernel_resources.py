@@ -89,9 +89,10 @@ def main():
     wp.init()
     from simulator.sph import continuity_kernels, sph_kernels, wall_kernels
 
-    kernels = {"acceleration": sph_kernels.acceleration_kernel(args.method, args.lanes),
-               "acceleration_collide": sph_kernels.acceleration_kernel(args.method, args.lanes, True),
-               "density_rate": continuity_kernels.density_rate_kernel(args.method, args.lanes),
+    walls = "sorted_columns" if args.method == "sorted_columns" else "sorted"  # the two-level tables go together
+    kernels = {"acceleration": sph_kernels.acceleration_kernel(args.method, args.lanes, False, walls),
+               "acceleration_collide": sph_kernels.acceleration_kernel(args.method, args.lanes, True, walls),
+               "density_rate": continuity_kernels.density_rate_kernel(args.method, args.lanes, walls),
                "wall_density": wall_kernels.wall_density_kernel(args.method, args.lanes)}
     rows = []
     with tempfile.TemporaryDirectory() as tmp:

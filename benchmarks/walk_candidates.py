@@ -59,12 +59,13 @@ def count_candidates(x: wp.array(dtype=wp.vec3), start: wp.array(dtype=wp.int32)
 
 
 def walk_candidates(solver) -> tuple:
-    """(fluid (N, 2), wall (N, 3)): count_candidates' per particle of the state the solver's lists were built for."""
+    """(fluid (N, 2), wall (N, 3)): count_candidates' per particle of the state the solver's lists were built for
+    (the dense cell tables: neighbors.TWO_LEVEL off)."""
     m, n = solver.model, solver.n
     fluid = wp.zeros(n, dtype=wp.vec2, device=solver.device)
     wall = wp.zeros(n, dtype=wp.vec3, device=solver.device)
     wp.launch(count_candidates, dim=n, device=solver.device,
-              inputs=[solver.listed.x, solver.neighbors.cell_start, m.cells, m.wall.points, m.wall.start, m.wall.grid,
+              inputs=[solver.listed.x, solver.neighbors.cell_start, m.cells, m.wall.points, m.wall.first, m.wall.grid,
                       m.wall.near, m.constants], outputs=[fluid, wall])
     return fluid.numpy(), wall.numpy()
 

@@ -143,7 +143,7 @@ def _structure(method, grid, n):
 
 
 @pytest.mark.parametrize("method, reach", [("linked", 2), ("sorted", 2), ("sorted", walks.WALL_REACH),
-                                           ("sorted_columns", 2)])
+                                           ("sorted_columns", 2), ("sorted_columns", walks.WALL_REACH)])
 def test_neighbor_walks_find_every_point_within_h(method, reach):
     """The walks every neighbour pass is made from (walks.py) against brute force: particles inside the grid, on
     its faces and corners, beyond it (cell_of clamps them into the edge cells), and query points up to 1.5 h

@@ -67,19 +67,20 @@ def wall_compression_pair(acc: RateSums, xi: wp.vec3, b: int, samples: WallPoint
 
 
 @functools.cache
-def density_rate_kernel(method: str, lanes: int = 1):
+def density_rate_kernel(method: str, lanes: int = 1, wall_method: str = "sorted"):
     """ρ' = ρ + (dρ/dt + δ-SPH's rate) dt, dρ_i/dt = m Σ_j (v_i − v_j) · ∇W_ij + m_b Σ_b v_i · ∇W_ib, the fluid's
     neighbours found by `method`; with δ > 0 (c.diffusion) `rho_new` holds δ-SPH's rate on entry, from the
     acceleration pass (sph_kernels.acceleration_kernel), and each particle's entry is read before it is
     overwritten."""
     fluid_sum = lane_walk(compression_pair, method, CELL_REACH, lanes)
-    wall_sum = lane_walk(wall_compression_pair, "sorted", WALL_REACH, lanes)
+    wall_sum = lane_walk(wall_compression_pair, wall_method, WALL_REACH, lanes)
 
     @generated_kernel
     def compute_density_rate(x: wp.array(dtype=wp.vec3), v: wp.array(dtype=wp.vec3),
                              first: wp.array(dtype=wp.int32), second: wp.array(dtype=wp.int32),
                              g: CellGrid, c: Constants, samples: WallPoints,
-                             wall_start: wp.array(dtype=wp.int32), wall_grid: CellGrid,
+                             wall_first: wp.array(dtype=wp.int32), wall_second: wp.array(dtype=wp.int32),
+                             wall_grid: CellGrid,
                              wall_near: wp.array(dtype=wp.uint8),
                              rho: wp.array(dtype=float), dt: float,
                              rho_new: wp.array(dtype=float)):
@@ -95,7 +96,7 @@ def density_rate_kernel(method: str, lanes: int = 1):
         own.total = 0.0
         wall_rate = float(0.0)
         if near_samples(xi, wall_grid, wall_near):  # far from every wall the walk would add nothing
-            wall_rate = wall_sum(own, xi, samples, wall_start, wall_start, wall_grid, c, lane).total
+            wall_rate = wall_sum(own, xi, samples, wall_first, wall_second, wall_grid, c, lane).total
         rate = c.mass * fluid_rate + c.boundary_mass * wall_rate
         if wp.static(lanes > 1):
             rate = lane_sum(rate, wp.static(lanes))

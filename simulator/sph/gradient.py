@@ -32,7 +32,7 @@ class GradientCalibration:
         if not self.enabled or self.n == 0:
             return
         self.trace = trace
-        kernel = gk.trace_kernel(neighbors.name)
+        kernel = gk.trace_kernel(neighbors.name, wall.method)
         wp.launch(kernel, dim=self.n, device=self.device,
                   inputs=[x, *neighbors.arrays(), cells, self.constants, *wall.ranges()], outputs=[self.trace])
         self.totals.zero_()

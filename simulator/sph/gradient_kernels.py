@@ -70,21 +70,22 @@ def full_support_trace(sums: support_sums, c: Constants) -> float:
 
 
 @functools.cache
-def trace_kernel(method: str):
+def trace_kernel(method: str, wall_method: str = "sorted"):
     """trace[i] = `full_support_trace` of particle i (−1 where its support is not full), the fluid's neighbours
     found by `method`, the wall samples by their cells."""
     fluid_sums = stencil_walk(support_sums_pair, method)
-    wall_sums = stencil_walk(support_sums_pair, "sorted", WALL_REACH)
+    wall_sums = stencil_walk(support_sums_pair, wall_method, WALL_REACH)
 
     @generated_kernel
     def measure_trace(x: wp.array(dtype=wp.vec3), first: wp.array(dtype=wp.int32), second: wp.array(dtype=wp.int32),
-                      g: CellGrid, c: Constants, samples: WallPoints, wall_start: wp.array(dtype=wp.int32),
+                      g: CellGrid, c: Constants, samples: WallPoints, wall_first: wp.array(dtype=wp.int32),
+                      wall_second: wp.array(dtype=wp.int32),
                       wall_grid: CellGrid, trace: wp.array(dtype=float)):
         i = wp.tid()
         xi = x[i]
         fluid = points_of(x)
         sums = c.mass * fluid_sums(support_sums(), xi, fluid, first, second, g, c) + \
-            c.boundary_mass * wall_sums(support_sums(), xi, samples, wall_start, wall_start, wall_grid, c)
+            c.boundary_mass * wall_sums(support_sums(), xi, samples, wall_first, wall_second, wall_grid, c)
         trace[i] = full_support_trace(sums, c)
 
     return measure_trace

@@ -24,8 +24,9 @@ import warp as wp
 from ..config.numerics import NEIGHBORS as METHODS
 from .cells import CELL_REACH, CellGrid, cell_index, cell_of, column_entry, column_first, column_stride
 
-#: the sorted method's cell table in two levels (the module docstring): off for runs until a GPU measures what its
-#: extra load costs a walk (benchmarks: `with_constant.py simulator.sph.neighbors.TWO_LEVEL=True`)
+#: the sorted method's cell table in two levels (the module docstring), and the wall samples' with it (wall.py): off
+#: for runs until a GPU measures what its extra load costs a walk (benchmarks: `with_constant.py
+#: simulator.sph.neighbors.TWO_LEVEL=True`)
 TWO_LEVEL = False
 #: the most particles a column of cells may hold with TWO_LEVEL (16-bit offsets within a column)
 COLUMN_CAPACITY = 65535

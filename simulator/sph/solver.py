@@ -141,7 +141,7 @@ class Solver:
             self.fluid, self.scratch = spare, s
         s, m = self.fluid, self.model
         if not self.continuity:
-            wp.launch(sk.density_kernel(self.neighbors.name), dim=self.n, device=self.device,
+            wp.launch(sk.density_kernel(self.neighbors.name, m.wall.method), dim=self.n, device=self.device,
                       inputs=[s.x, *self.neighbors.arrays(), m.cells, m.constants, *m.wall.ranges()], outputs=[s.rho])
         m.wall.update(s.x, self.neighbors, lanes_for(self.n, self.device))
         self.listed = s
@@ -174,7 +174,7 @@ class Solver:
         lanes = lanes_for(n, dev)
         # the swept collision inside the acceleration pass, unless an inlet's velocities come between them
         fused = self.collision == "swept" and self.inlets is None
-        wp.launch(sk.acceleration_kernel(self.neighbors.name, lanes, fused), dim=n * lanes, device=dev,
+        wp.launch(sk.acceleration_kernel(self.neighbors.name, lanes, fused, wall.method), dim=n * lanes, device=dev,
                   inputs=[src.x, src.v, src.rho, *lists, g, c, *wall.with_density(), self.gradient.scale, dt, m.field],
                   outputs=[dst.rho, dst.x, dst.v, self.contacts])  # dst.rho: δ-SPH's rate (with continuity)
         if self.inlets is not None:
@@ -188,7 +188,7 @@ class Solver:
             wp.launch(ck.point_sample_collide, dim=n, device=dev, inputs=[dst.x, src.x, dst.v, m.field],
                       outputs=[self.contacts])
         if self.continuity:  # with the velocities after the kick (continuity_kernels.py says why)
-            wp.launch(dk.density_rate_kernel(self.neighbors.name, lanes), dim=n * lanes, device=dev,
+            wp.launch(dk.density_rate_kernel(self.neighbors.name, lanes, wall.method), dim=n * lanes, device=dev,
                       inputs=[src.x, dst.v, *lists, g, c, *wall.ranges(), wall.near, src.rho, dt],
                       outputs=[dst.rho])
         if self.observers is not None:

@@ -180,21 +180,22 @@ def density_pair(total: float, xi: wp.vec3, j: int, points: Any, c: Constants) -
 
 
 @functools.cache
-def density_kernel(method: str):
-    """ρ_i = m Σ_j W_ij + m_b Σ_b W_ib, the fluid's neighbours found by `method`, the wall samples by their cells."""
+def density_kernel(method: str, wall_method: str = "sorted"):
+    """ρ_i = m Σ_j W_ij + m_b Σ_b W_ib, the fluid's neighbours found by `method`, the wall samples by their cells
+    (`wall_method`: their table's, wall.WallSamples.method)."""
     fluid_sum = stencil_walk(density_pair, method)
-    wall_sum = stencil_walk(density_pair, "sorted", WALL_REACH)
+    wall_sum = stencil_walk(density_pair, wall_method, WALL_REACH)
 
     @generated_kernel
     def compute_density(x: wp.array(dtype=wp.vec3), first: wp.array(dtype=wp.int32),
                         second: wp.array(dtype=wp.int32), g: CellGrid, c: Constants,
-                        samples: WallPoints, wall_start: wp.array(dtype=wp.int32),
-                        wall_grid: CellGrid, rho: wp.array(dtype=float)):
+                        samples: WallPoints, wall_first: wp.array(dtype=wp.int32),
+                        wall_second: wp.array(dtype=wp.int32), wall_grid: CellGrid, rho: wp.array(dtype=float)):
         i = wp.tid()
         xi = x[i]
         fluid = points_of(x)
         rho[i] = c.mass * fluid_sum(float(0.0), xi, fluid, first, second, g, c) + \
-            c.boundary_mass * wall_sum(float(0.0), xi, samples, wall_start, wall_start, wall_grid, c)
+            c.boundary_mass * wall_sum(float(0.0), xi, samples, wall_first, wall_second, wall_grid, c)
 
     return compute_density
 
@@ -310,7 +311,7 @@ FUSED_MAX_REGISTERS = 64
 
 
 @functools.cache
-def acceleration_kernel(method: str, lanes: int = 1, collide: bool = False):
+def acceleration_kernel(method: str, lanes: int = 1, collide: bool = False, wall_method: str = "sorted"):
     """Eq. 2 with the sign note: a = g + (F_pressure + F_viscosity) / ρ + the walls' push, and the step it makes:
     symplectic Euler, v' = v + a dt, x' = x + v' dt (the collision corrects both next); with particle shifting on
     (c.shifting > 0) x' also moves by −A (h/2) |v'| dt ∇C (`shift_direction`; Lind et al. 2012, DualSPHysics'
@@ -326,15 +327,15 @@ def acceleration_kernel(method: str, lanes: int = 1, collide: bool = False):
     collide: the swept collision (collision_kernels.swept_collision) on the step before it is written, where
     nothing comes between them (no inlet): one launch and a pass over x, x' and v' less a step."""
     fluid_sums = lane_walk(fluid_force_pair, method, CELL_REACH, lanes)
-    wall_sums = lane_walk(wall_push_pair, "sorted", WALL_REACH, lanes)
+    wall_sums = lane_walk(wall_push_pair, wall_method, WALL_REACH, lanes)
     settings = {"cuda_max_registers": FUSED_MAX_REGISTERS} if collide and FUSED_MAX_REGISTERS else {}
 
     @functools.partial(generated_kernel, **settings)
     def compute_acceleration(x: wp.array(dtype=wp.vec3), v: wp.array(dtype=wp.vec3), rho: wp.array(dtype=float),
                              first: wp.array(dtype=wp.int32), second: wp.array(dtype=wp.int32), g: CellGrid,
                              c: Constants, samples: WallPoints,
-                             wall_start: wp.array(dtype=wp.int32), wall_grid: CellGrid,
-                             wall_near: wp.array(dtype=wp.uint8),
+                             wall_first: wp.array(dtype=wp.int32), wall_second: wp.array(dtype=wp.int32),
+                             wall_grid: CellGrid, wall_near: wp.array(dtype=wp.uint8),
                              pressure_scale: wp.array(dtype=float), dt: float, field: VoxelField,
                              rho_new: wp.array(dtype=float), x_new: wp.array(dtype=wp.vec3),
                              v_new: wp.array(dtype=wp.vec3), contacts: wp.array(dtype=wp.int32)):
@@ -355,7 +356,7 @@ def acceleration_kernel(method: str, lanes: int = 1, collide: bool = False):
         wall.pi = own.pi
         wall.rhoi = own.rhoi
         if near_samples(xi, wall_grid, wall_near):  # far from every wall the walk would add nothing
-            wall = wall_sums(wall, xi, samples, wall_start, wall_start, wall_grid, c, lane)
+            wall = wall_sums(wall, xi, samples, wall_first, wall_second, wall_grid, c, lane)
         if wp.static(lanes > 1):  # every lane gets the particle's sums; the first writes
             own.force = lane_sum_vec3(own.force, wp.static(lanes))
             own.diffused = lane_sum(own.diffused, wp.static(lanes))

@@ -14,7 +14,8 @@ import warp as wp
 from foundation.errors import ResourceError
 
 from . import wall_kernels as wk
-from .neighbors import SortedCells, make_cell_grid
+from . import neighbors
+from .neighbors import COLUMN_CAPACITY, SortedCells, make_cell_grid
 from .walks import WALL_REACH, WallPoints
 
 #: the most voxels along an axis (padding included) the wall samples' 16-bit voxel indices hold
@@ -25,8 +26,9 @@ class WallSamples:
     """Solid voxels within h of a free voxel, as boundary particles at rest at their centres. voxel: (B,) their
     voxels (i, j, k), int16, sorted by cell (`positions()`: the centres [m]); rho: (B,) their densities [kg/m³]
     after `update`; points: both as the kernels read them (walks.WallPoints); grid: their cells (edge h,
-    walks.WALL_REACH); start: their cell ranges there (cell c's samples from start[c] to start[c + 1]); near:
-    (cells,) uint8, 1 where a sample is within reach of the cell (`wall_kernels.mark_cells_near_samples`).
+    walks.WALL_REACH); first, second: their cell table there, of the fluid's kind (`method`: "sorted", cell c's
+    samples from first[c] to first[c + 1], or "sorted_columns" with neighbors.TWO_LEVEL); near: (cells,) uint8, 1
+    where a sample is within reach of the cell (`wall_kernels.mark_cells_near_samples`).
 
     Why voxels and not positions: a sample is a voxel's centre, so its voxel says where it is in 6 B where a
     position takes 12 (benchmarks/memory.py: 4.4 B a particle in dragon_box at 1M, issue 17's ≤ 100 B), and the
@@ -55,7 +57,9 @@ class WallSamples:
         # cells of their own, of edge h (walks.WALL_REACH), over the fluid's grid's box
         lower = np.array(cells.origin, float)
         self.grid = make_cell_grid(lower, lower + np.array(cells.dims, float) / cells.inv_size, h, WALL_REACH)
-        order = SortedCells(self.grid, self.count, device)
+        # the fluid's kind of table (neighbors.TWO_LEVEL): dense, or a column's first slot and a cell's 16 bits
+        order = SortedCells(self.grid, self.count, device, two_level=neighbors.TWO_LEVEL)
+        self.method = order.name  # what the walks over them take (walks.py)
         self.voxel = wp.empty(self.count, dtype=wp.vec3s, device=device)
         if self.count:
             # the sort carries velocities and ids along: no velocities (zeros go with them), their flat indices
@@ -65,15 +69,20 @@ class WallSamples:
                         wp.empty(self.count, dtype=float, device=device))
             wp.launch(wk.voxels_of_samples, dim=self.count, device=device, inputs=[field, pad, unsorted_flat],
                       outputs=[self.voxel])
+            if order.overflowed():
+                raise ResourceError(f"a column of the wall samples' cells holds more than {COLUMN_CAPACITY:,} samples "
+                                    "(the two-level cell table's 16-bit offsets): voxelize the scene coarser")
         else:
-            order.cell_start.zero_()
-        self.start = order.cell_start  # cell c's samples from start[c] to start[c + 1] (walks.py)
+            for table in order.arrays():
+                table.zero_()
+        # cell c's samples from first[c] to first[c + 1] (dense: both are one array), or by cells.column_first
+        self.first, self.second = order.arrays()
         # 1 B a cell of h: whether any sample is within reach of it, so that a particle far from every wall skips
         # the walk over them (the same sums: none would be added)
         cells_h = self.grid.dims[0] * self.grid.dims[1] * self.grid.dims[2]
         self.near = wp.empty(cells_h, dtype=wp.uint8, device=device)
-        wp.launch(wk.mark_cells_near_samples, dim=cells_h, device=device, inputs=[self.start, self.grid],
-                  outputs=[self.near])
+        wp.launch(wk.mark_cells_near_samples, dim=cells_h, device=device,
+                  inputs=[self.first, self.second, self.grid, int(order.two_level)], outputs=[self.near])
         self.rho = wp.empty(self.count, dtype=float, device=device)
         self.points = WallPoints()
         self.points.voxel = self.voxel
@@ -91,12 +100,12 @@ class WallSamples:
         return np.asarray(self.points.origin, np.float32) + centre * np.float32(self.points.size)
 
     def ranges(self):
-        """(points, start, grid): what the fluid's density kernels take."""
-        return self.points, self.start, self.grid
+        """(points, first, second, grid): what the fluid's density kernels take."""
+        return self.points, self.first, self.second, self.grid
 
     def with_density(self):
-        """(points, start, grid, near): what the fluid's acceleration kernel takes."""
-        return self.points, self.start, self.grid, self.near
+        """(points, first, second, grid, near): what the fluid's acceleration kernel takes."""
+        return self.points, self.first, self.second, self.grid, self.near
 
     def update(self, fluid_x, neighbors, lanes: int = 1):
         """ρ_b of every sample for the fluid at fluid_x, found through `neighbors` (its lists are current);

@@ -11,7 +11,7 @@ import functools
 
 import warp as wp
 
-from .cells import CELL_REACH, CellGrid, cell_index
+from .cells import CELL_REACH, CellGrid, cell_index, column_first
 from .collision_kernels import VoxelField, is_solid
 from .lanes import lane_sum
 from .sph_kernels import Constants, density_pair, w_density
@@ -92,8 +92,18 @@ def voxels_of_samples(f: VoxelField, pad: int, flat: wp.array(dtype=wp.int32), v
     voxel[b] = wp.vec3s(wp.int16(v[0]), wp.int16(v[1]), wp.int16(v[2]))
 
 
+@wp.func
+def first_in_cell(first: wp.array(dtype=wp.int32), second: wp.array(dtype=wp.int32), g: CellGrid, x: int, y: int,
+                  z: int, two_level: int) -> int:
+    """The first sample of cell (x, y, z), z up to dims_z (its column's end), in either kind of cell table."""
+    if two_level != 0:
+        return column_first(first, second, g, x, y, z)
+    return first[cell_index(wp.vec3i(x, y, 0), g) + z]
+
+
 @wp.kernel
-def mark_cells_near_samples(start: wp.array(dtype=wp.int32), g: CellGrid, near: wp.array(dtype=wp.uint8)):
+def mark_cells_near_samples(first: wp.array(dtype=wp.int32), second: wp.array(dtype=wp.int32), g: CellGrid,
+                            two_level: int, near: wp.array(dtype=wp.uint8)):
     """near[c] = 1 when a sample lies within WALL_REACH cells of wall cell c (its 26 neighbours: the cells a walk
     from a point in c visits), else 0: a particle in a cell marked 0 would find no sample in its walk."""
     c = wp.tid()
@@ -110,8 +120,8 @@ def mark_cells_near_samples(start: wp.array(dtype=wp.int32), g: CellGrid, near: 
             if x >= 0 and x < g.dims[0] and y >= 0 and y < g.dims[1]:
                 low = wp.max(cz - wp.static(WALL_REACH), 0)
                 high = wp.min(cz + wp.static(WALL_REACH), nz - 1)
-                first = cell_index(wp.vec3i(x, y, low), g)
-                if start[cell_index(wp.vec3i(x, y, high), g) + 1] > start[first]:
+                if first_in_cell(first, second, g, x, y, high + 1, two_level) > \
+                        first_in_cell(first, second, g, x, y, low, two_level):
                     near[c] = wp.uint8(1)
                     return
 

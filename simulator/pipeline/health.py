@@ -91,8 +91,20 @@ def divergence(diag: dict, params) -> str:
     return ""
 
 
+def kept_frames(frame) -> str:
+    return "frame 0 is kept" if frame == 1 else f"frames 0-{frame - 1} are kept"
+
+
+def overflow_message(frame, t, capacity) -> str:
+    """A column of the two-level cell table (neighbors.TWO_LEVEL) outgrew its 16-bit offsets in this frame."""
+    return (f"the neighbour search overflowed in frame {frame} (t = {t:.4g} s): a column of its cells held more than "
+            f"{capacity:,} particles, more than the two-level cell table's 16-bit offsets count, so the frame's "
+            f"neighbours were wrong; run with the dense table (neighbors.TWO_LEVEL off); {kept_frames(frame)}, "
+            f"frame {frame} was not written")
+
+
 def instability_message(frame, t, symptom, diag, previous, params, dt) -> str:
-    kept = "frame 0 is kept" if frame == 1 else f"frames 0-{frame - 1} are kept"
+    kept = kept_frames(frame)
     return (f"the run diverged in frame {frame} (t = {t:.4g} s): {symptom}; likely cause: {likely_cause(previous, params, dt)}; "
             f"{kept}, frame {frame} was not written")
 

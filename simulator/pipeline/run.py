@@ -24,10 +24,12 @@ from ..config.numerics import run_options
 from ..output.obstacles import placed_meshes
 from ..output.writer import TrajectoryWriter, check_output_path, xdmf_path
 from ..sph import observe
+from ..sph.neighbors import COLUMN_CAPACITY
 from ..sph import params as sim_params
 from ..sph.solver import Solver
 from . import resume as resume_run
-from .health import DENSITY_ERROR_WARNING, artefacts, budget, compressed_start, divergence, instability_message
+from .health import (DENSITY_ERROR_WARNING, artefacts, budget, compressed_start, divergence, instability_message,
+                     overflow_message)
 from .inflow import Flows
 from .particles import hydrostatic_densities, in_domain, lattice_count, seed
 from .settle import settle, settle_time
@@ -296,6 +298,8 @@ def _run_scene(scene, out: Path, end_time, device, neighbors, collision, cache_d
             particle_steps += (solver.steps_done - first_step) * 0.5 * (live_before + solver.n)
             diag = budget(diagnostics(), start_energy)
             symptom = divergence(diag, params)
+            if getattr(solver.neighbors, "overflowed", bool)():  # the two-level cell table (neighbors.TWO_LEVEL)
+                raise SimulationError(overflow_message(frame, frame * params.frame_dt, COLUMN_CAPACITY))
             if symptom:
                 message = instability_message(frame, frame * params.frame_dt, symptom, diag, previous, params, dt)
                 if flows and flows.held:  # what the channel_pier scene without its headwall showed (issue 19)

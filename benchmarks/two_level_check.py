@@ -45,9 +45,11 @@ def check(device: str, n: int, upper, h: float, seed: int) -> list[str]:
     ids = wp.array(np.arange(n, dtype=np.int32), device=device)
     out = []
     for structure in (SortedCells(grid, n, device), SortedCells(grid, n, device, two_level=True)):
-        moved = wp.clone(ids)  # sorted in place, and x and v consumed (neighbors.SortedCells.build)
-        structure.build(wp.clone(x), wp.clone(v), moved, wp.empty_like(x), wp.empty_like(v),
-                        wp.empty(n, dtype=float, device=device))
+        # the ids are sorted in place through the spent velocities (neighbors.SortedCells.build): velocities of
+        # -1.0, whose bits read as a negative id, so that a slot the sort misses shows as "unwritten"
+        moved = wp.clone(ids)
+        structure.build(wp.clone(x), wp.full(n, wp.vec3(-1.0), dtype=wp.vec3, device=device), moved,
+                        wp.empty_like(x), wp.empty_like(v), wp.empty(n, dtype=float, device=device))
         out.append((structure, moved.numpy()))
     (dense, dense_ids), (two, two_ids) = out
     dims = np.array(grid.dims)

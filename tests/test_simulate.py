@@ -202,25 +202,34 @@ def test_cli_user_errors(tmp_path, edit, code, message):
     assert not (tmp_path / "r.h5").exists(), "nothing is written for a bad scene"
 
 
-def test_a_two_level_cell_table_that_overflows_stops_the_run_with_its_cause_and_keeps_frames(tmp_path, monkeypatch):
-    """The two-level table (neighbors.TWO_LEVEL) counts 16 bits a column: when a column outgrows them (here
-    reported by the flag at once) the frame's neighbours are wrong, so the run stops there, says why and what to
-    do, and keeps the frames before it."""
+@pytest.mark.parametrize("when", [0, 1])
+def test_a_two_level_cell_table_that_overflows_stops_the_run_with_its_cause_and_keeps_frames(tmp_path, monkeypatch,
+                                                                                            when):
+    """The two-level table (neighbors.TWO_LEVEL) counts 16 bits a column: when a column outgrows them (here the
+    flag is raised from the start, or from the first frame's steps on) the neighbours are wrong, so the run stops
+    there, says why and what to do, and keeps the frames before it (at the start: writes nothing)."""
     from simulator.sph import neighbors, solver
 
     class Overflowing(neighbors.SortedCells):  # the fluid's table, not the wall samples' (checked at set-up)
         def overflowed(self):
-            return True
+            return self.builds > when
+
+        def build(self, *args, **kwargs):
+            self.builds = getattr(self, "builds", 0) + 1
+            return super().build(*args, **kwargs)
 
     monkeypatch.setattr(neighbors, "TWO_LEVEL", True)
     monkeypatch.setattr(solver, "make_neighbors", lambda method, grid, n, device: Overflowing(grid, n, device, True))
     result = cli("scene", SCENES / "dam_break.toml", "-o", tmp_path / "r.h5", "--device", "cpu", "--end-time", "0.1",
                  "--cache-dir", tmp_path / "c")
     assert result.exit_code == 8, result.output
-    assert "overflowed in frame 1" in result.output and "dense table" in result.output, result.output
+    assert f"overflowed in frame {when}" in result.output and "dense table" in result.output, result.output
     assert "Traceback" not in result.output
-    with h5py.File(tmp_path / "r.h5", "r") as f:
-        assert f["particles/fluid/position/value"].shape[0] == 1, "frame 0 is kept, frame 1 is not written"
+    if when == 0:
+        assert "nothing was written" in result.output and not (tmp_path / "r.h5").exists()
+    else:
+        with h5py.File(tmp_path / "r.h5", "r") as f:
+            assert f["particles/fluid/position/value"].shape[0] == 1, "frame 0 is kept, frame 1 is not written"
 
 
 def test_time_step_over_the_cfl_limit_stops_with_the_cause_and_keeps_frames(tmp_path):

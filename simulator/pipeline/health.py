@@ -96,11 +96,12 @@ def kept_frames(frame) -> str:
 
 
 def overflow_message(frame, t, capacity) -> str:
-    """A column of the two-level cell table (neighbors.TWO_LEVEL) outgrew its 16-bit offsets in this frame."""
+    """A column of the two-level cell table (neighbors.TWO_LEVEL) outgrew its 16-bit offsets in this frame (0: at
+    the start, before anything is written)."""
+    written = "nothing was written" if frame == 0 else f"{kept_frames(frame)}, frame {frame} was not written"
     return (f"the neighbour search overflowed in frame {frame} (t = {t:.4g} s): a column of its cells held more than "
             f"{capacity:,} particles, more than the two-level cell table's 16-bit offsets count, so the frame's "
-            f"neighbours were wrong; run with the dense table (neighbors.TWO_LEVEL off); {kept_frames(frame)}, "
-            f"frame {frame} was not written")
+            f"neighbours were wrong; run with the dense table (neighbors.TWO_LEVEL off); {written}")
 
 
 def instability_message(frame, t, symptom, diag, previous, params, dt) -> str:

@@ -271,6 +271,8 @@ def _run_scene(scene, out: Path, end_time, device, neighbors, collision, cache_d
             on_stage("simulating")
             summary.update(settled)
             attributes["settled"] = settled
+        if getattr(solver.neighbors, "overflowed", bool)():  # the start's (or the settling's) cells, before a file
+            raise SimulationError(overflow_message(0, 0.0, COLUMN_CAPACITY))
         writer = TrajectoryWriter(out, solver.capacity, attributes, series=observers.series() if observers else (),
                                   statics=observers.statics() if observers else None,
                                   obstacles=placed_meshes(scene), flows=flows is not None)

@@ -49,12 +49,17 @@ def count_per_cell(x: wp.array(dtype=wp.vec3), g: CellGrid, counts: wp.array(dty
 
 @wp.kernel
 def count_per_cell_in_columns(x: wp.array(dtype=wp.vec3), g: CellGrid, halves: wp.array(dtype=wp.int32),
-                              rank: wp.array(dtype=wp.int32)):
-    """count_per_cell into 16-bit counters, two a 32-bit word (entry k in word k / 2, bits 16 (k % 2) up)."""
+                              rank: wp.array(dtype=wp.int32), overflow: wp.array(dtype=wp.int32)):
+    """count_per_cell into 16-bit counters, two a 32-bit word (entry k in word k / 2, bits 16 (k % 2) up); a
+    cell's 65,536th particle wraps its counter into the next one's, so it raises the overflow flag here (the
+    column's total, which scan_columns checks, no longer tells)."""
     i = wp.tid()
     k = column_entry(cell_of(x[i], g), g)
     shift = (k % 2) * 16
-    rank[i] = (wp.atomic_add(halves, k // 2, 1 << shift) >> shift) & 0xFFFF
+    r = (wp.atomic_add(halves, k // 2, 1 << shift) >> shift) & 0xFFFF
+    rank[i] = r
+    if r == 0xFFFF:
+        overflow[0] = 1
 
 
 #: threads a column in `scan_columns` (one warp: a column holds a few dozen to a few hundred cells)
@@ -229,7 +234,7 @@ class SortedCells:
             self.halves.zero_()
             self.column_start.zero_()
             wp.launch(count_per_cell_in_columns, dim=n, device=self.device, inputs=[x, self.grid],
-                      outputs=[self.halves, rank])
+                      outputs=[self.halves, rank, self.overflow])
             wp.launch_tiled(scan_columns, dim=[self.grid.dims[0] * self.grid.dims[1]], device=self.device,
                             inputs=[self.grid, self.halves], outputs=[self.column_start, self.overflow],
                             block_dim=SCAN_LANES)

@@ -349,8 +349,8 @@ def test_an_existing_run_is_kept_set_overrides_a_key_and_a_log_sees_progress(tmp
 def test_the_solver_holds_what_issue_17_counted(tmp_path):
     """Memory per particle at the defaults (benchmarks/README, issue 17): the particles' arrays are 60 B (two state
     buffers of positions, velocities and carried densities, one of ids: δ-SPH's rate, the gradient's traces and the
-    sort's ranks borrow the spare densities), the sort 4 B a cell, a wall sample 14 B (its voxel in 6, its density
-    and static density) and its cells 5 B each; an array added to the step shows here first."""
+    sort's ranks borrow the spare densities), the sort 4 B a cell, a wall sample 20 B (its position, density and
+    static density) and its cells 5 B each; an array added to the step shows here first."""
     solver = prepare(SCENES / "dam_break.toml", device="cpu", cache_directory=tmp_path).solver
     held, n = solver.device_bytes(), solver.n
     cells = solver.model.cells.dims[0] * solver.model.cells.dims[1] * solver.model.cells.dims[2]
@@ -359,6 +359,6 @@ def test_the_solver_holds_what_issue_17_counted(tmp_path):
     # and a few counters of the frame's diagnostics (contacts, speeds, energies: 56 B)
     assert 60 * n <= held["particles"] <= 60 * n + 256, f"{held['particles'] / n:.1f} B a particle, 60 counted"
     assert held["neighbours"] == 4 * (cells + 1), f"{held['neighbours'] / n:.1f} B a particle"
-    assert held["wall_samples"] == 14 * wall.count + 4 * (wall_cells + 1) + wall_cells, held["wall_samples"]
+    assert held["wall_samples"] == 20 * wall.count + 4 * (wall_cells + 1) + wall_cells, held["wall_samples"]
     assert held["gradient"] <= 16, f"the gradient measurement holds {held['gradient']} B"
     assert held["total"] == sum(v for k, v in held.items() if k != "total")

@@ -364,11 +364,9 @@ def test_continuity_density_changes_as_the_summation_would(method):
 
 
 def test_wall_samples_are_the_solid_voxels_next_to_free_ones_placed_at_their_centres():
-    """The wall samples hold voxel indices, not positions (wall.py: issue 17's memory): decoded on the host they
-    are the centres of exactly the solid voxels within h of a free one, padding (the domain's walls) included, in
-    float32 as a position would have been stored."""
-    from foundation.errors import ResourceError
-    from simulator.sph.wall import VOXEL_LIMIT, WallSamples
+    """The wall samples are the centres of exactly the solid voxels within h of a free one, padding (the domain's
+    walls) included, in float32, after the sort that orders them by cell (which spends its input)."""
+    from simulator.sph.wall import WallSamples
     from simulator.sph.model import make_voxel_field
 
     s, h = 0.02, 0.04
@@ -399,7 +397,3 @@ def test_wall_samples_are_the_solid_voxels_next_to_free_ones_placed_at_their_cen
     centres = (expected + np.float32(0.5)) * np.float32(s)
     key = lambda a: np.lexsort(a.T)  # noqa: E731
     assert np.array_equal(got[key(got)], centres[key(centres)])
-    # a grid longer than 16-bit indices hold is refused with what to do, before anything is allocated for it
-    long = make_voxel_field(np.zeros((VOXEL_LIMIT, 1, 1), np.uint8), (VOXEL_LIMIT, 1, 1), (0.0, 0.0, 0.0), s, "cpu")
-    with pytest.raises(ResourceError, match="coarser"):
-        WallSamples(long, cells, make_constants(p, s), h, wp.get_device("cpu"))

@@ -1,5 +1,5 @@
 """A neighbour's values read straight from a contiguous array: `vec3_at(a, j)`, `float_at(a, j)` (and `int_at`,
-`half_at`, `voxel_at`) are a[j] without Warp's general indexing.
+`half_at`) are a[j] without Warp's general indexing.
 
 Why: the pair passes are bound by their instruction issue, not by memory (benchmarks/README.md, Nsight Compute on
 an H100: the integer pipe is the busiest), and each candidate reads a neighbour's position and then its velocity
@@ -29,10 +29,6 @@ if wp.config.mode == "debug":  # Warp's own indexing, with its bounds checks, wh
     def half_at(a: wp.array(dtype=wp.int32), k: int) -> int:
         return (a[k // 2] >> ((k % 2) * 16)) & 0xFFFF
 
-    @wp.func
-    def voxel_at(a: wp.array(dtype=wp.vec3s), j: int) -> wp.vec3s:
-        return a[j]
-
 else:
 
     @wp.func_native("return ((const wp::vec3*)a.data)[j];")
@@ -54,9 +50,4 @@ else:
     def half_at(a: wp.array(dtype=wp.int32), k: int) -> int:
         """The k-th 16-bit half of a contiguous int32 array, as an unsigned number (the low half of a[k / 2] for
         even k: little-endian, as x86, Arm and every CUDA device are): neighbors.py's two-level cell table."""
-        ...
-
-    @wp.func_native("return ((const wp::vec3s*)a.data)[j];")
-    def voxel_at(a: wp.array(dtype=wp.vec3s), j: int) -> wp.vec3s:
-        """a[j] of a contiguous array, 0 ≤ j < len(a): a wall sample's voxel (walks.WallPoints)."""
         ...

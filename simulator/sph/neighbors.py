@@ -7,7 +7,7 @@
 
 Both fill the arrays once per step with fixed shapes (no allocation), so a CUDA graph can capture them.
 
-The sorted method's cell table is dense, 4 B a cell of h/2 (in dragon_box 11 cells a particle: 45 B of its 123).
+The sorted method's cell table is dense, 4 B a cell of h/2 (in dragon_box 11 cells a particle: 45 B of its 128).
 The sort holds nothing a particle of its own (`SortedCells.build`: it works in the buffers it sorts into and from).
 With TWO_LEVEL (a measurement, off for runs) it is two-level instead: each (x, y) column's first slot (4 B a
 column) and each cell's first slot within its column as 16 bits (2 B a cell), walked as "sorted_columns".

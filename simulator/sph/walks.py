@@ -32,7 +32,7 @@ import warp as wp
 from ..config.numerics import NEIGHBORS as METHODS
 from .approx import sqrt_approx
 from .cells import CELL_REACH, CellGrid, cell_index, cell_of, column_first, in_cells
-from .fetch import int_at, vec3_at, voxel_at
+from .fetch import int_at, vec3_at
 
 #: what every generated kernel is compiled with beyond the defaults: wp.kernel's keywords (`module_options`, e.g.
 #: {"fast_math": True}; `cuda_max_registers`). Empty for runs; a benchmark sets it before the first kernel is made
@@ -55,32 +55,26 @@ class Points:
 
 @wp.struct
 class WallPoints:
-    """The wall samples as a pair reads them: each one's voxel (i, j, k) in 16 bits an axis, whose centre is the
-    sample's position (6 B a sample, where a position takes 12: wall.py), the voxel grid's origin [m] and voxel
-    size [m] to place it, and their densities [kg/m³]."""
+    """The wall samples as a pair reads them: their positions [m] (their voxels' centres) and densities [kg/m³].
 
-    voxel: wp.array(dtype=wp.vec3s)
-    origin: wp.vec3
-    size: float
+    Why positions and not the voxels (three int16, 6 B a sample where a position takes 12, tried in 39c6869): the
+    decode cost 10-15% of the CPU's walk kernels in the dam break (benchmarks/README.md, "Memory: the arrays that
+    went"), for 3-4 B a particle at 1M."""
+
+    x: wp.array(dtype=wp.vec3)
     rho: wp.array(dtype=float)
 
 
 @wp.func
-def voxel_centre(k: wp.vec3s, origin: wp.vec3, size: float) -> wp.vec3:
-    """The centre of voxel k [m], as the samples were always placed (the same float32 arithmetic)."""
-    return origin + wp.vec3(float(k[0]) + 0.5, float(k[1]) + 0.5, float(k[2]) + 0.5) * size
-
-
-@wp.func
 def position_of(points: Points, j: int) -> wp.vec3:
-    """Point j's position [m]: a fluid particle's as stored, a wall sample's from its voxel (the pair functions
-    that serve both read it so)."""
+    """Point j's position [m], a fluid particle's or a wall sample's (the pair functions that serve both read it
+    so)."""
     return vec3_at(points.x, j)
 
 
 @wp.func
 def position_of(points: WallPoints, j: int) -> wp.vec3:  # noqa: F811  (a wp.func overload)
-    return voxel_centre(voxel_at(points.voxel, j), points.origin, points.size)
+    return vec3_at(points.x, j)
 
 
 @wp.func

@@ -18,21 +18,14 @@ from . import neighbors
 from .neighbors import COLUMN_CAPACITY, SortedCells, make_cell_grid
 from .walks import WALL_REACH, WallPoints
 
-#: the most voxels along an axis (padding included) the wall samples' 16-bit voxel indices hold
-VOXEL_LIMIT = 32767
-
 
 class WallSamples:
-    """Solid voxels within h of a free voxel, as boundary particles at rest at their centres. voxel: (B,) their
-    voxels (i, j, k), int16, sorted by cell (`positions()`: the centres [m]); rho: (B,) their densities [kg/m³]
-    after `update`; points: both as the kernels read them (walks.WallPoints); grid: their cells (edge h,
+    """Solid voxels within h of a free voxel, as boundary particles at rest at their centres. x: (B,) the centres
+    [m], sorted by cell; rho: (B,) their densities [kg/m³] after `update`; points: both as the kernels read them
+    (walks.WallPoints); grid: their cells (edge h,
     walks.WALL_REACH); first, second: their cell table there, of the fluid's kind (`method`: "sorted", cell c's
     samples from first[c] to first[c + 1], or "sorted_columns" with neighbors.TWO_LEVEL); near: (cells,) uint8, 1
-    where a sample is within reach of the cell (`wall_kernels.mark_cells_near_samples`).
-
-    Why voxels and not positions: a sample is a voxel's centre, so its voxel says where it is in 6 B where a
-    position takes 12 (benchmarks/memory.py: 4.4 B a particle in dragon_box at 1M, issue 17's ≤ 100 B), and the
-    walks place it with the same float32 arithmetic the positions were made with: the same numbers to the bit."""
+    where a sample is within reach of the cell (`wall_kernels.mark_cells_near_samples`)."""
 
     def __init__(self, field, cells, constants, h: float, device):
         self.device = device
@@ -40,10 +33,6 @@ class WallSamples:
         self.cells = cells
         pad = math.ceil(h * field.inv_size)
         padded = [field.dims[a] + 2 * pad for a in range(3)]
-        if max(field.dims[a] + pad for a in range(3)) > VOXEL_LIMIT:
-            raise ResourceError(f"the voxel grid {tuple(field.dims)} has more than {VOXEL_LIMIT} voxels along an axis "
-                             f"(with {pad} of padding): the wall samples hold 16-bit voxel indices; voxelize the scene "
-                             f"coarser (a larger voxel size)")
         voxels = padded[0] * padded[1] * padded[2]
         is_sample = wp.empty(voxels, dtype=wp.int32, device=device)
         slot = wp.empty(voxels, dtype=wp.int32, device=device)
@@ -51,24 +40,22 @@ class WallSamples:
         wp.utils.array_scan(is_sample, slot, inclusive=False)
         self.count = int(slot[-1:].numpy()[0] + is_sample[-1:].numpy()[0])  # two values read back, at setup
         unsorted = wp.empty(self.count, dtype=wp.vec3, device=device)
-        unsorted_flat = wp.empty(self.count, dtype=wp.int32, device=device)  # their flat indices in the padded grid
         wp.launch(wk.gather_wall_samples, dim=voxels, device=device, inputs=[field, pad, is_sample, slot],
-                  outputs=[unsorted, unsorted_flat])
+                  outputs=[unsorted])
         # cells of their own, of edge h (walks.WALL_REACH), over the fluid's grid's box
         lower = np.array(cells.origin, float)
         self.grid = make_cell_grid(lower, lower + np.array(cells.dims, float) / cells.inv_size, h, WALL_REACH)
         # the fluid's kind of table (neighbors.TWO_LEVEL): dense, or a column's first slot and a cell's 16 bits
         order = SortedCells(self.grid, self.count, device, two_level=neighbors.TWO_LEVEL)
         self.method = order.name  # what the walks over them take (walks.py)
-        self.voxel = wp.empty(self.count, dtype=wp.vec3s, device=device)
+        self.x = wp.empty(self.count, dtype=wp.vec3, device=device)
         if self.count:
-            # the sort carries velocities and ids along: no velocities (zeros go with them), their flat indices
-            # as the ids (sorted in place), from which each sorted sample's voxel
+            # the sort carries velocities and ids along (and spends its input): samples have neither, so zeros
+            # go with them
             zeros_v = wp.zeros(self.count, dtype=wp.vec3, device=device)
-            order.build(unsorted, zeros_v, unsorted_flat, wp.empty_like(unsorted), wp.empty_like(zeros_v),
+            zeros_i = wp.zeros(self.count, dtype=wp.int32, device=device)
+            order.build(unsorted, zeros_v, zeros_i, self.x, wp.empty_like(zeros_v),
                         wp.empty(self.count, dtype=float, device=device))
-            wp.launch(wk.voxels_of_samples, dim=self.count, device=device, inputs=[field, pad, unsorted_flat],
-                      outputs=[self.voxel])
             if order.overflowed():
                 raise ResourceError(f"a column of the wall samples' cells holds more than {COLUMN_CAPACITY:,} samples "
                                     "(the two-level cell table's 16-bit offsets): voxelize the scene coarser")
@@ -85,9 +72,7 @@ class WallSamples:
                   inputs=[self.first, self.second, self.grid, int(order.two_level)], outputs=[self.near])
         self.rho = wp.empty(self.count, dtype=float, device=device)
         self.points = WallPoints()
-        self.points.voxel = self.voxel
-        self.points.origin = field.origin
-        self.points.size = field.size
+        self.points.x = self.x
         self.points.rho = self.rho
         self.rho_static = wp.empty(self.count, dtype=float, device=device)
         wp.launch(wk.compute_wall_static_density, dim=self.count, device=device, inputs=[self.points, field, constants],
@@ -95,9 +80,8 @@ class WallSamples:
         wp.copy(self.rho, self.rho_static)
 
     def positions(self) -> np.ndarray:
-        """(B, 3) float32: the samples' centres [m] on the host, as the kernels place them (walks.voxel_centre)."""
-        centre = self.voxel.numpy().astype(np.float32) + np.float32(0.5)
-        return np.asarray(self.points.origin, np.float32) + centre * np.float32(self.points.size)
+        """(B, 3) float32: the samples' centres [m] on the host."""
+        return self.x.numpy()
 
     def ranges(self):
         """(points, first, second, grid): what the fluid's density kernels take."""

@@ -15,7 +15,7 @@ from .cells import CELL_REACH, CellGrid, cell_index, column_first
 from .collision_kernels import VoxelField, is_solid
 from .lanes import lane_sum
 from .sph_kernels import Constants, density_pair, w_density
-from .walks import WALL_REACH, WallPoints, generated_kernel, lane_walk, points_of, position_of, voxel_centre
+from .walks import WALL_REACH, WallPoints, generated_kernel, lane_walk, points_of, position_of
 
 
 @wp.func
@@ -74,22 +74,12 @@ def mark_wall_samples(f: VoxelField, pad: int, h: float, is_sample: wp.array(dty
 
 @wp.kernel
 def gather_wall_samples(f: VoxelField, pad: int, is_sample: wp.array(dtype=wp.int32),
-                        slot: wp.array(dtype=wp.int32), x: wp.array(dtype=wp.vec3), flat: wp.array(dtype=wp.int32)):
-    """Voxel centres of the marked voxels, and their flat indices in the padded grid, packed at their
-    exclusive-scan slots."""
+                        slot: wp.array(dtype=wp.int32), x: wp.array(dtype=wp.vec3)):
+    """Voxel centres of the marked voxels, packed at their exclusive-scan slots."""
     tid = wp.tid()
     if is_sample[tid] == 1:
         v = padded_voxel(tid, f, pad)
-        x[slot[tid]] = voxel_centre(wp.vec3s(wp.int16(v[0]), wp.int16(v[1]), wp.int16(v[2])), f.origin, f.size)
-        flat[slot[tid]] = tid
-
-
-@wp.kernel
-def voxels_of_samples(f: VoxelField, pad: int, flat: wp.array(dtype=wp.int32), voxel: wp.array(dtype=wp.vec3s)):
-    """Each sample's voxel (i, j, k) from its flat index in the padded grid (`padded_voxel`), in 16 bits an axis."""
-    b = wp.tid()
-    v = padded_voxel(flat[b], f, pad)
-    voxel[b] = wp.vec3s(wp.int16(v[0]), wp.int16(v[1]), wp.int16(v[2]))
+        x[slot[tid]] = f.origin + wp.vec3(float(v[0]) + 0.5, float(v[1]) + 0.5, float(v[2]) + 0.5) * f.size
 
 
 @wp.func

@@ -1,10 +1,10 @@
 #!/usr/bin/env bash
 # Issue 17's memory changes (session of 2026-12-25, 12:12-) on the GPU, against 0f629bd (before them), same card,
-# same call: wall samples as 16-bit voxels, δ-SPH's rate and the gradient's traces in the spare densities, the
-# sort without a rank array and with one id array (+2 launches). First the two-level table's sort against the
-# dense one's on the GPU (two_level_check.py, whose particle check was rewritten after its last GPU run), then a
-# step at 65,536 and 1M particles, at the start and in the flow, each tree twice alternating, and the two-level
-# table on the new tree; each row says the bytes a particle it held. ~5 min.
+# same call: δ-SPH's rate and the gradient's traces in the spare densities, the sort without a rank array and
+# with one id array (+2 launches), the wall samples' table two-level with TWO_LEVEL. First the two-level table's
+# sort against the dense one's on the GPU (two_level_check.py, whose particle check was rewritten after its last
+# GPU run), then a step at 65,536 and 1M particles, at the start and in the flow, each tree twice alternating,
+# and the two-level tables on the new tree; each row says the bytes a particle it held. ~5 min.
 # Needs the old tree in .gpu/job/before, made here with
 #   mkdir -p .gpu/job/before && git archive 0f629bd simulator voxelizer cli benchmarks scenes foundation batch \
 #     | tar -x -C .gpu/job/before

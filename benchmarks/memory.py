@@ -18,28 +18,24 @@ from pathlib import Path
 
 from common import ROOT  # noqa: E402  (puts the repository on sys.path, quiets Warp)
 
-from simulate_bench import scaled_scene  # noqa: E402
+from simulator.config import load_scene  # noqa: E402
 from simulator.pipeline.run import prepare  # noqa: E402
 from simulator.sph import neighbors  # noqa: E402
 
 PARTS = ("particles", "neighbours", "wall_samples", "gradient", "voxels", "total")
 
 
-def scaled_dam_break(directory: Path, factor: float) -> Path:
-    """scenes/dam_break.toml with `factor` times its 8,000 particles."""
-    text = (ROOT / "scenes/dam_break.toml").read_text()
-    spacing = 0.01 / factor ** (1.0 / 3.0)
-    text = text.replace("particle_spacing = 0.01", f"particle_spacing = {spacing:.8f}")
-    path = directory / f"dam_break_x{factor:g}.toml"
-    path.write_text(text)
-    return path
+#: each scene's particles as shipped, at its spacing 0.01
+BASE_COUNT = {"dragon_box": 65_536, "dam_break": 8_000}
 
 
-SCENES = {"dragon_box": scaled_scene, "dam_break": scaled_dam_break}
-BASE_COUNT = {"dragon_box": 65_536, "dam_break": 8_000}  # each scene's particles as shipped
+def scaled(name: str, particles: float):
+    """scenes/<name>.toml with about `particles` particles: its spacing 0.01 divided by the factor's cube root."""
+    spacing = 0.01 / (particles / BASE_COUNT[name]) ** (1.0 / 3.0)
+    return load_scene(ROOT / "scenes" / f"{name}.toml", overrides={"scene.particle_spacing": spacing})
 
 
-def held_per_particle(scene: Path, cache: Path, two_level: bool) -> dict:
+def held_per_particle(scene, cache: Path, two_level: bool) -> dict:
     neighbors.TWO_LEVEL = two_level
     setup = prepare(scene, device="cpu", cache_directory=cache)
     solver = setup.solver
@@ -54,18 +50,16 @@ def held_per_particle(scene: Path, cache: Path, two_level: bool) -> dict:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--sizes", default="65536,1000000", help="about how many particles each scene holds")
-    parser.add_argument("--scenes", default="dragon_box,dam_break", help=f"of {', '.join(SCENES)}")
+    parser.add_argument("--scenes", default="dragon_box,dam_break", help=f"of {', '.join(BASE_COUNT)}")
     parser.add_argument("--out", type=Path, default=ROOT / "benchmarks/results/memory-cpu.json")
     args = parser.parse_args()
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         for name in args.scenes.split(","):
             for size in (float(s) for s in args.sizes.split(",")):
-                factor = size / BASE_COUNT[name]
-                scene = SCENES[name](Path(tmp), factor)
                 for two_level in (False, True):
-                    rows.append({"scene": name, "factor": factor,
-                                 **held_per_particle(scene, Path(tmp) / "cache", two_level)})
+                    rows.append({"scene": name, "factor": size / BASE_COUNT[name],
+                                 **held_per_particle(scaled(name, size), Path(tmp) / "cache", two_level)})
                     r = rows[-1]
                     print(f"{name:10s} {r['count']:>9,d} {'two-level' if two_level else 'dense':9s} "
                           f"samples {r['wall_sample_count']:>8,d} "

@@ -17,7 +17,6 @@ import collections
 import json
 import time
 from pathlib import Path
-from typing import Any
 
 from common import ROOT  # first: puts the repository on sys.path, quiets Warp
 
@@ -27,14 +26,14 @@ from simulator.pipeline.run import prepare
 from simulator.sph import solver as solver_module
 from simulator.sph.cells import CellGrid, near_samples
 from simulator.sph.sph_kernels import Constants
-from simulator.sph.walks import WALL_REACH, WallPoints, generated_kernel, points_of, position_of, stencil_walk
+from simulator.sph.walks import WALL_REACH, Points, generated_kernel, points_of, stencil_walk
 
 
 @wp.func
-def count_pair(counts: wp.vec2, xi: wp.vec3, j: int, points: Any, c: Constants) -> wp.vec2:
+def count_pair(counts: wp.vec2, xi: wp.vec3, j: int, points: Points, c: Constants) -> wp.vec2:
     """A candidate the walk tests, and whether it lies within h (as the pairs test it)."""
     within = float(0.0)
-    if wp.length(xi - position_of(points, j)) < c.h:
+    if wp.length(xi - points.x[j]) < c.h:
         within = 1.0
     return counts + wp.vec2(1.0, within)
 
@@ -45,7 +44,7 @@ wall_walk = stencil_walk(count_pair, "sorted", WALL_REACH)
 
 @generated_kernel
 def count_candidates(x: wp.array(dtype=wp.vec3), start: wp.array(dtype=wp.int32), g: CellGrid,
-                     samples: WallPoints, wall_start: wp.array(dtype=wp.int32), wall_grid: CellGrid,
+                     wall_x: wp.array(dtype=wp.vec3), wall_start: wp.array(dtype=wp.int32), wall_grid: CellGrid,
                      wall_near: wp.array(dtype=wp.uint8), c: Constants, fluid: wp.array(dtype=wp.vec2),
                      wall: wp.array(dtype=wp.vec3)):
     """Per particle: (candidates, within h) of its fluid walk, and (1, candidates, within h) of its walk over the
@@ -54,7 +53,7 @@ def count_candidates(x: wp.array(dtype=wp.vec3), start: wp.array(dtype=wp.int32)
     xi = x[i]
     fluid[i] = fluid_walk(wp.vec2(0.0), xi, points_of(x), start, start, g, c) - wp.vec2(1.0, 1.0)  # not itself
     if near_samples(xi, wall_grid, wall_near):
-        counts = wall_walk(wp.vec2(0.0), xi, samples, wall_start, wall_start, wall_grid, c)
+        counts = wall_walk(wp.vec2(0.0), xi, points_of(wall_x), wall_start, wall_start, wall_grid, c)
         wall[i] = wp.vec3(1.0, counts[0], counts[1])
 
 
@@ -65,7 +64,7 @@ def walk_candidates(solver) -> tuple:
     fluid = wp.zeros(n, dtype=wp.vec2, device=solver.device)
     wall = wp.zeros(n, dtype=wp.vec3, device=solver.device)
     wp.launch(count_candidates, dim=n, device=solver.device,
-              inputs=[solver.listed.x, solver.neighbors.cell_start, m.cells, m.wall.points, m.wall.first, m.wall.grid,
+              inputs=[solver.listed.x, solver.neighbors.cell_start, m.cells, m.wall.x, m.wall.first, m.wall.grid,
                       m.wall.near, m.constants], outputs=[fluid, wall])
     return fluid.numpy(), wall.numpy()
 

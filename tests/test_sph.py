@@ -392,7 +392,7 @@ def test_wall_samples_are_the_solid_voxels_next_to_free_ones_placed_at_their_cen
         if np.any((gap**2).sum(axis=1) < (h / s) ** 2):
             expected.append(v - pad)
     expected = np.array(expected, np.float32)
-    got = wall.positions()
+    got = wall.x.numpy()
     assert got.dtype == np.float32 and len(got) == len(expected) == wall.count
     centres = (expected + np.float32(0.5)) * np.float32(s)
     key = lambda a: np.lexsort(a.T)  # noqa: E731

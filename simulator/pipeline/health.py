@@ -10,6 +10,7 @@ import math
 import numpy as np
 
 from ..sph import params as sim_params
+from ..sph.neighbors import COLUMN_CAPACITY
 
 #: a frame whose compression (ρ − ρ0)/ρ0 exceeds this warns: the stiffness is too low for the flow
 DENSITY_ERROR_WARNING = 0.03
@@ -95,12 +96,12 @@ def kept_frames(frame) -> str:
     return "frame 0 is kept" if frame == 1 else f"frames 0-{frame - 1} are kept"
 
 
-def overflow_message(frame, t, capacity) -> str:
+def overflow_message(frame, t) -> str:
     """A column of the two-level cell table (neighbors.TWO_LEVEL) outgrew its 16-bit offsets in this frame (0: at
     the start, before anything is written)."""
     written = "nothing was written" if frame == 0 else f"{kept_frames(frame)}, frame {frame} was not written"
     return (f"the neighbour search overflowed in frame {frame} (t = {t:.4g} s): a column of its cells held more than "
-            f"{capacity:,} particles, more than the two-level cell table's 16-bit offsets count, so the frame's "
+            f"{COLUMN_CAPACITY:,} particles, more than the two-level cell table's 16-bit offsets count, so the frame's "
             f"neighbours were wrong; run with the dense table (neighbors.TWO_LEVEL off); {written}")
 
 

@@ -24,7 +24,6 @@ from ..config.numerics import run_options
 from ..output.obstacles import placed_meshes
 from ..output.writer import TrajectoryWriter, check_output_path, xdmf_path
 from ..sph import observe
-from ..sph.neighbors import COLUMN_CAPACITY
 from ..sph import params as sim_params
 from ..sph.solver import Solver
 from . import resume as resume_run
@@ -271,8 +270,8 @@ def _run_scene(scene, out: Path, end_time, device, neighbors, collision, cache_d
             on_stage("simulating")
             summary.update(settled)
             attributes["settled"] = settled
-        if getattr(solver.neighbors, "overflowed", bool)():  # the start's (or the settling's) cells, before a file
-            raise SimulationError(overflow_message(0, 0.0, COLUMN_CAPACITY))
+        if solver.neighbors.overflowed():  # the start's (or the settling's) cells, before a file is made
+            raise SimulationError(overflow_message(0, 0.0))
         writer = TrajectoryWriter(out, solver.capacity, attributes, series=observers.series() if observers else (),
                                   statics=observers.statics() if observers else None,
                                   obstacles=placed_meshes(scene), flows=flows is not None)
@@ -300,8 +299,8 @@ def _run_scene(scene, out: Path, end_time, device, neighbors, collision, cache_d
             particle_steps += (solver.steps_done - first_step) * 0.5 * (live_before + solver.n)
             diag = budget(diagnostics(), start_energy)
             symptom = divergence(diag, params)
-            if getattr(solver.neighbors, "overflowed", bool)():  # the two-level cell table (neighbors.TWO_LEVEL)
-                raise SimulationError(overflow_message(frame, frame * params.frame_dt, COLUMN_CAPACITY))
+            if solver.neighbors.overflowed():  # the two-level cell table (neighbors.TWO_LEVEL)
+                raise SimulationError(overflow_message(frame, frame * params.frame_dt))
             if symptom:
                 message = instability_message(frame, frame * params.frame_dt, symptom, diag, previous, params, dt)
                 if flows and flows.held:  # what the channel_pier scene without its headwall showed (issue 19)

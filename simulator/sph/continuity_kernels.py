@@ -37,7 +37,7 @@ from .cells import CELL_REACH, CellGrid, near_samples
 from .fetch import vec3_at
 from .lanes import lane_sum
 from .sph_kernels import Constants, grad_w_spiky
-from .walks import WALL_REACH, Points, WallPoints, generated_kernel, lane_walk, points_of, position_of
+from .walks import WALL_REACH, Points, generated_kernel, lane_walk, points_of
 
 
 @wp.struct
@@ -59,9 +59,9 @@ def compression_pair(acc: RateSums, xi: wp.vec3, j: int, fluid: Points, c: Const
 
 
 @wp.func
-def wall_compression_pair(acc: RateSums, xi: wp.vec3, b: int, samples: WallPoints, c: Constants) -> RateSums:
+def wall_compression_pair(acc: RateSums, xi: wp.vec3, b: int, samples: Points, c: Constants) -> RateSums:
     """Adds v_i · ∇W_ib of wall sample b (at rest)."""
-    d = xi - position_of(samples, b)
+    d = xi - vec3_at(samples.x, b)
     acc.total += wp.dot(acc.vi, grad_w_spiky(d, length_approx(d), c))
     return acc
 
@@ -78,7 +78,7 @@ def density_rate_kernel(method: str, lanes: int = 1, wall_method: str = "sorted"
     @generated_kernel
     def compute_density_rate(x: wp.array(dtype=wp.vec3), v: wp.array(dtype=wp.vec3),
                              first: wp.array(dtype=wp.int32), second: wp.array(dtype=wp.int32),
-                             g: CellGrid, c: Constants, samples: WallPoints,
+                             g: CellGrid, c: Constants, wall_x: wp.array(dtype=wp.vec3),
                              wall_first: wp.array(dtype=wp.int32), wall_second: wp.array(dtype=wp.int32),
                              wall_grid: CellGrid,
                              wall_near: wp.array(dtype=wp.uint8),
@@ -89,6 +89,7 @@ def density_rate_kernel(method: str, lanes: int = 1, wall_method: str = "sorted"
         lane = t - i * wp.static(lanes)  # sph_kernels.acceleration_kernel's lanes
         xi = x[i]
         fluid = points_of(x, v)
+        samples = points_of(wall_x)
         own = RateSums()
         own.vi = v[i]
         own.total = 0.0

@@ -1,5 +1,5 @@
-"""A neighbour's values read straight from a contiguous array: `vec3_at(a, j)`, `float_at(a, j)` (and `int_at`,
-`half_at`) are a[j] without Warp's general indexing.
+"""A neighbour's values read straight from a contiguous array: `vec3_at(a, j)` and `float_at(a, j)` are a[j]
+without Warp's general indexing.
 
 Why: the pair passes are bound by their instruction issue, not by memory (benchmarks/README.md, Nsight Compute on
 an H100: the integer pipe is the busiest), and each candidate reads a neighbour's position and then its velocity

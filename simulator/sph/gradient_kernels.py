@@ -11,13 +11,12 @@ neighbours lower it), and one scalar for all keeps the pressure force antisymmet
 """
 
 import functools
-from typing import Any
 
 import warp as wp
 
 from .cells import CellGrid
 from .sph_kernels import Constants, w_density
-from .walks import WALL_REACH, WallPoints, generated_kernel, points_of, position_of, stencil_walk
+from .walks import WALL_REACH, Points, generated_kernel, points_of, stencil_walk
 
 #: what a neighbour adds to a particle's support sums: W, the gradient trace (x_j − x_i) · ∇W, and ∇W (x, y, z)
 support_sums = wp.types.vector(length=5, dtype=float)
@@ -51,8 +50,8 @@ def support_pair(d: wp.vec3, c: Constants) -> support_sums:
 
 
 @wp.func
-def support_sums_pair(total: support_sums, xi: wp.vec3, j: int, points: Any, c: Constants) -> support_sums:
-    return total + support_pair(xi - position_of(points, j), c)
+def support_sums_pair(total: support_sums, xi: wp.vec3, j: int, points: Points, c: Constants) -> support_sums:
+    return total + support_pair(xi - points.x[j], c)
 
 
 @wp.func
@@ -78,12 +77,13 @@ def trace_kernel(method: str, wall_method: str = "sorted"):
 
     @generated_kernel
     def measure_trace(x: wp.array(dtype=wp.vec3), first: wp.array(dtype=wp.int32), second: wp.array(dtype=wp.int32),
-                      g: CellGrid, c: Constants, samples: WallPoints, wall_first: wp.array(dtype=wp.int32),
+                      g: CellGrid, c: Constants, wall_x: wp.array(dtype=wp.vec3), wall_first: wp.array(dtype=wp.int32),
                       wall_second: wp.array(dtype=wp.int32),
                       wall_grid: CellGrid, trace: wp.array(dtype=float)):
         i = wp.tid()
         xi = x[i]
         fluid = points_of(x)
+        samples = points_of(wall_x)
         sums = c.mass * fluid_sums(support_sums(), xi, fluid, first, second, g, c) + \
             c.boundary_mass * wall_sums(support_sums(), xi, samples, wall_first, wall_second, wall_grid, c)
         trace[i] = full_support_trace(sums, c)

@@ -186,6 +186,10 @@ class LinkedCells:
     def arrays(self):
         return self.head, self.next
 
+    def overflowed(self) -> bool:
+        """Lists hold any number of points a cell (SortedCells.overflowed's two-level table does not)."""
+        return False
+
 
 class SortedCells:
     """Counting sort by cell, then the state reordered by cell. `arrays()` gives (cell_start, cell_start): cell c's

@@ -185,7 +185,7 @@ class Observers:
         wall = self.solver.model.wall
         dev = self.device
         names = [ALL_WALLS] if labels is None else [DOMAIN_NAME, *self.plan.object_names]
-        sample_x = wall.positions()
+        sample_x = wall.x.numpy() if wall.count else np.zeros((0, 3), np.float32)
         sample_label = self._sample_labels(sample_x, labels, grid, len(names))
         order = np.argsort(sample_label, kind="stable").astype(np.int32)
         refs = self._moment_references(about, labels, grid, len(names))
@@ -289,10 +289,10 @@ class Observers:
         if f and s.wall.count:
             kernel = ok.wall_forces_kernel(neighbors.name)
             wp.launch(kernel, dim=s.wall.count, device=dev,
-                      inputs=[s.wall.points, x, v, rho, *lists, s.cells, s.constants, gradient_scale,
+                      inputs=[s.wall.x, s.wall.rho, x, v, rho, *lists, s.cells, s.constants, gradient_scale,
                               self.cell_mass, self.clock, f["every"]], outputs=[f["per_sample"]])
             wp.launch(ok.sum_forces_by_object, dim=-(-s.wall.count // FORCE_CHUNK), device=dev,
-                      inputs=[f["order"], f["label"], s.wall.points, f["per_sample"], f["about_d"], FORCE_CHUNK,
+                      inputs=[f["order"], f["label"], s.wall.x, f["per_sample"], f["about_d"], FORCE_CHUNK,
                               self.clock, f["every"]], outputs=[f["force"], f["moment"]])
 
     def tick(self) -> None:

@@ -19,7 +19,7 @@ import warp as wp
 from .approx import length_approx
 from .cells import CELL_REACH, CellGrid, cell_of, in_cells
 from .sph_kernels import Constants, pressure_of, w_density, wall_pair_push
-from .walks import Points, WallPoints, column_walk, generated_kernel, points_of, position_of, stencil_walk
+from .walks import Points, column_walk, generated_kernel, points_of, stencil_walk
 
 #: a gauge's surface is where the fluid's kernel sum falls through this fraction of its bulk value 1: a
 #: half-space of fluid reads exactly ½ on its boundary
@@ -216,7 +216,7 @@ def wall_forces_kernel(method: str):
     fluid_sums = stencil_walk(push_pair, method)
 
     @generated_kernel
-    def sample_wall_forces(samples: WallPoints,
+    def sample_wall_forces(wall_x: wp.array(dtype=wp.vec3), wall_rho: wp.array(dtype=float),
                            x: wp.array(dtype=wp.vec3), v: wp.array(dtype=wp.vec3), rho: wp.array(dtype=float),
                            first: wp.array(dtype=wp.int32), second: wp.array(dtype=wp.int32), g: CellGrid,
                            c: Constants, pressure_scale: wp.array(dtype=float), cell_mass: float,
@@ -226,16 +226,16 @@ def wall_forces_kernel(method: str):
             return
         fluid = points_of(x, v, rho)
         acc = PushSums()
-        acc.rhob = samples.rho[b]
+        acc.rhob = wall_rho[b]
         acc.scale = pressure_scale[0]
-        force[b] = -cell_mass * fluid_sums(acc, position_of(samples, b), fluid, first, second, g, c).a
+        force[b] = -cell_mass * fluid_sums(acc, wall_x[b], fluid, first, second, g, c).a
 
     return sample_wall_forces
 
 
 @wp.kernel
 def sum_forces_by_object(order: wp.array(dtype=wp.int32), label: wp.array(dtype=wp.int32),
-                         samples: WallPoints, force_b: wp.array(dtype=wp.vec3),
+                         wall_x: wp.array(dtype=wp.vec3), force_b: wp.array(dtype=wp.vec3),
                          about: wp.array(dtype=wp.vec3), chunk: int, clock: wp.array(dtype=wp.int32), every: int,
                          force: wp.array2d(dtype=wp.vec3), moment: wp.array2d(dtype=wp.vec3)):
     """Force [N] and moment [N m] about `about[object]` per object: the samples in object order (`order`, their
@@ -259,6 +259,6 @@ def sum_forces_by_object(order: wp.array(dtype=wp.int32), label: wp.array(dtype=
             m = wp.vec3(0.0)
         b = order[k]
         f += force_b[b]
-        m += wp.cross(position_of(samples, b) - about[current], force_b[b])
+        m += wp.cross(wall_x[b] - about[current], force_b[b])
     wp.atomic_add(force, slot, current, f)
     wp.atomic_add(moment, slot, current, m)

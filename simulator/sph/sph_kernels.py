@@ -18,7 +18,6 @@ once, as a `*_pair` function, and the kernels that visit neighbours are made fro
 """
 
 import functools
-from typing import Any
 
 import warp as wp
 
@@ -30,11 +29,9 @@ from .lanes import lane_sum, lane_sum_vec3
 from .walks import (
     WALL_REACH,
     Points,
-    WallPoints,
     generated_kernel,
     lane_walk,
     points_of,
-    position_of,
     stencil_walk,
 )
 
@@ -172,11 +169,11 @@ def density_diffusion_pair(d: wp.vec3, r: float, grad: wp.vec3, rhoi: float, rho
 
 
 @wp.func
-def density_pair(total: float, xi: wp.vec3, j: int, points: Any, c: Constants) -> float:
+def density_pair(total: float, xi: wp.vec3, j: int, points: Points, c: Constants) -> float:
     """Adds W(|x_i − x_j|) (the density kernel): the fluid's sum for a particle or a wall sample, and the wall
     samples' for a particle (the neighbours a particle at a wall lacks: the paper has none, and without them wall
     particles are underdense, carry no pressure, and the fluid sinks into the wall)."""
-    return total + w_density(wp.length_sq(xi - position_of(points, j)), c)
+    return total + w_density(wp.length_sq(xi - vec3_at(points.x, j)), c)
 
 
 @functools.cache
@@ -189,11 +186,12 @@ def density_kernel(method: str, wall_method: str = "sorted"):
     @generated_kernel
     def compute_density(x: wp.array(dtype=wp.vec3), first: wp.array(dtype=wp.int32),
                         second: wp.array(dtype=wp.int32), g: CellGrid, c: Constants,
-                        samples: WallPoints, wall_first: wp.array(dtype=wp.int32),
+                        wall_x: wp.array(dtype=wp.vec3), wall_first: wp.array(dtype=wp.int32),
                         wall_second: wp.array(dtype=wp.int32), wall_grid: CellGrid, rho: wp.array(dtype=float)):
         i = wp.tid()
         xi = x[i]
         fluid = points_of(x)
+        samples = points_of(wall_x)
         rho[i] = c.mass * fluid_sum(float(0.0), xi, fluid, first, second, g, c) + \
             c.boundary_mass * wall_sum(float(0.0), xi, samples, wall_first, wall_second, wall_grid, c)
 
@@ -264,7 +262,7 @@ class WallSums:
 
 
 @wp.func
-def wall_push_pair(acc: WallSums, xi: wp.vec3, b: int, samples: WallPoints, c: Constants) -> WallSums:
+def wall_push_pair(acc: WallSums, xi: wp.vec3, b: int, samples: Points, c: Constants) -> WallSums:
     """The push of wall sample b (`wall_pair_push`), −m_b (p_i/ρ_i² + p_b/ρ_b²) ∇W(x_i − x_b) and the artificial
     viscosity, the sample at rest with its own density ρ_b (its solid neighbours and the fluid near it,
     wall_kernels.py) and pressure p_b; with particle shifting on (c.shifting > 0) also the sample's shares of ∇C
@@ -278,7 +276,7 @@ def wall_push_pair(acc: WallSums, xi: wp.vec3, b: int, samples: WallPoints, c: C
     until it balances: ~20% overpressure within 2h of a wall and a sinking free surface (benchmarks/validate.py).
     The artificial viscosity only takes energy out; it is the wall's friction (without it nothing slows a flow
     along a wall that the pressure keeps off the wall, and the dam break's surge front runs further ahead)."""
-    d = xi - position_of(samples, b)
+    d = xi - vec3_at(samples.x, b)
     r = length_approx(d)
     if r < c.h:  # beyond h a pair adds zeros: read nothing more
         p, f, grad = wall_pair_push(d, r, acc.vi, acc.pi, acc.rhoi, float_at(samples.rho, b), c)
@@ -333,7 +331,7 @@ def acceleration_kernel(method: str, lanes: int = 1, collide: bool = False, wall
     @functools.partial(generated_kernel, **settings)
     def compute_acceleration(x: wp.array(dtype=wp.vec3), v: wp.array(dtype=wp.vec3), rho: wp.array(dtype=float),
                              first: wp.array(dtype=wp.int32), second: wp.array(dtype=wp.int32), g: CellGrid,
-                             c: Constants, samples: WallPoints,
+                             c: Constants, wall_x: wp.array(dtype=wp.vec3), wall_rho: wp.array(dtype=float),
                              wall_first: wp.array(dtype=wp.int32), wall_second: wp.array(dtype=wp.int32),
                              wall_grid: CellGrid, wall_near: wp.array(dtype=wp.uint8),
                              pressure_scale: wp.array(dtype=float), dt: float, field: VoxelField,
@@ -351,6 +349,7 @@ def acceleration_kernel(method: str, lanes: int = 1, collide: bool = False, wall
         own.rhoi = rho[i]
         own.scale = pressure_scale[0]  # the gradient correction, measured on the device (gradient_kernels.py)
         own = fluid_sums(own, xi, fluid, first, second, g, c, lane)
+        samples = points_of(wall_x, wall_rho)
         wall = WallSums()
         wall.vi = own.vi
         wall.pi = own.pi

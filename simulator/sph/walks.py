@@ -2,10 +2,9 @@
 
 A pair interaction is a wp.func `pair(acc, xi, j, points, c) -> acc`: `acc` is what particle i carries through its
 walk (its own values and its sums, a struct or a number), `j` a neighbour candidate's index in `points` (a
-`Points` struct, the fluid, or a `WallPoints`, the wall samples; `position_of(points, j)` reads either), `c` the
-run's constants. `stencil_walk(pair, method)` makes the wp.func that folds the pair over every point in the cells
-within reach of x_i, by either neighbour method (neighbors.py); `column_walk` over one (x, y) column of that
-stencil (a probe spreads its columns over threads).
+`Points` struct: the fluid or the wall samples), `c` the run's constants. `stencil_walk(pair, method)` makes the
+wp.func that folds the pair over every point in the cells within reach of x_i, by either neighbour method
+(neighbors.py); `column_walk` over one (x, y) column of that stencil (a probe spreads its columns over threads).
 
 - "sorted": points sorted by the fluid's cells, cell c's from start[c] to start[c + 1] (both arrays are `start`:
   the second is not read); cells along z are adjacent in memory, so a column of 2 CELL_REACH + 1 cells is one
@@ -32,7 +31,7 @@ import warp as wp
 from ..config.numerics import NEIGHBORS as METHODS
 from .approx import sqrt_approx
 from .cells import CELL_REACH, CellGrid, cell_index, cell_of, column_first, in_cells
-from .fetch import int_at, vec3_at
+from .fetch import int_at
 
 #: what every generated kernel is compiled with beyond the defaults: wp.kernel's keywords (`module_options`, e.g.
 #: {"fast_math": True}; `cuda_max_registers`). Empty for runs; a benchmark sets it before the first kernel is made
@@ -51,30 +50,6 @@ class Points:
     x: wp.array(dtype=wp.vec3)
     v: wp.array(dtype=wp.vec3)
     rho: wp.array(dtype=float)
-
-
-@wp.struct
-class WallPoints:
-    """The wall samples as a pair reads them: their positions [m] (their voxels' centres) and densities [kg/m³].
-
-    Why positions and not the voxels (three int16, 6 B a sample where a position takes 12, tried in 39c6869): the
-    decode cost 10-15% of the CPU's walk kernels in the dam break (benchmarks/README.md, "Memory: the arrays that
-    went"), for 3-4 B a particle at 1M."""
-
-    x: wp.array(dtype=wp.vec3)
-    rho: wp.array(dtype=float)
-
-
-@wp.func
-def position_of(points: Points, j: int) -> wp.vec3:
-    """Point j's position [m], a fluid particle's or a wall sample's (the pair functions that serve both read it
-    so)."""
-    return vec3_at(points.x, j)
-
-
-@wp.func
-def position_of(points: WallPoints, j: int) -> wp.vec3:  # noqa: F811  (a wp.func overload)
-    return vec3_at(points.x, j)
 
 
 @wp.func

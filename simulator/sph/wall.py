@@ -16,13 +16,12 @@ from foundation.errors import ResourceError
 from . import wall_kernels as wk
 from . import neighbors
 from .neighbors import COLUMN_CAPACITY, SortedCells, make_cell_grid
-from .walks import WALL_REACH, WallPoints
+from .walks import WALL_REACH
 
 
 class WallSamples:
     """Solid voxels within h of a free voxel, as boundary particles at rest at their centres. x: (B,) the centres
-    [m], sorted by cell; rho: (B,) their densities [kg/m³] after `update`; points: both as the kernels read them
-    (walks.WallPoints); grid: their cells (edge h,
+    [m], sorted by cell; rho: (B,) their densities [kg/m³] after `update`; grid: their cells (edge h,
     walks.WALL_REACH); first, second: their cell table there, of the fluid's kind (`method`: "sorted", cell c's
     samples from first[c] to first[c + 1], or "sorted_columns" with neighbors.TWO_LEVEL); near: (cells,) uint8, 1
     where a sample is within reach of the cell (`wall_kernels.mark_cells_near_samples`)."""
@@ -70,31 +69,23 @@ class WallSamples:
         self.near = wp.empty(cells_h, dtype=wp.uint8, device=device)
         wp.launch(wk.mark_cells_near_samples, dim=cells_h, device=device,
                   inputs=[self.first, self.second, self.grid, int(order.two_level)], outputs=[self.near])
-        self.rho = wp.empty(self.count, dtype=float, device=device)
-        self.points = WallPoints()
-        self.points.x = self.x
-        self.points.rho = self.rho
         self.rho_static = wp.empty(self.count, dtype=float, device=device)
-        wp.launch(wk.compute_wall_static_density, dim=self.count, device=device, inputs=[self.points, field, constants],
+        wp.launch(wk.compute_wall_static_density, dim=self.count, device=device, inputs=[self.x, field, constants],
                   outputs=[self.rho_static])
-        wp.copy(self.rho, self.rho_static)
-
-    def positions(self) -> np.ndarray:
-        """(B, 3) float32: the samples' centres [m] on the host."""
-        return self.x.numpy()
+        self.rho = wp.clone(self.rho_static)
 
     def ranges(self):
-        """(points, first, second, grid): what the fluid's density kernels take."""
-        return self.points, self.first, self.second, self.grid
+        """(x, first, second, grid): what the fluid's density kernels take."""
+        return self.x, self.first, self.second, self.grid
 
     def with_density(self):
-        """(points, first, second, grid, near): what the fluid's acceleration kernel takes."""
-        return self.points, self.first, self.second, self.grid, self.near
+        """(x, rho, first, second, grid, near): what the fluid's acceleration kernel takes."""
+        return self.x, self.rho, self.first, self.second, self.grid, self.near
 
     def update(self, fluid_x, neighbors, lanes: int = 1):
         """ρ_b of every sample for the fluid at fluid_x, found through `neighbors` (its lists are current);
         `lanes` threads a sample (lanes.py: the step's, chosen from the fluid's count)."""
         kernel = wk.wall_density_kernel(neighbors.name, lanes)
         wp.launch(kernel, dim=self.count * lanes, device=self.device,
-                  inputs=[self.points, self.rho_static, fluid_x, *neighbors.arrays(), self.cells, self.constants],
+                  inputs=[self.x, self.rho_static, fluid_x, *neighbors.arrays(), self.cells, self.constants],
                   outputs=[self.rho])

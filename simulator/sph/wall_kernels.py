@@ -15,7 +15,7 @@ from .cells import CELL_REACH, CellGrid, cell_index, column_first
 from .collision_kernels import VoxelField, is_solid
 from .lanes import lane_sum
 from .sph_kernels import Constants, density_pair, w_density
-from .walks import WALL_REACH, WallPoints, generated_kernel, lane_walk, points_of, position_of
+from .walks import WALL_REACH, generated_kernel, lane_walk, points_of
 
 
 @wp.func
@@ -117,12 +117,12 @@ def mark_cells_near_samples(first: wp.array(dtype=wp.int32), second: wp.array(dt
 
 
 @wp.kernel
-def compute_wall_static_density(samples: WallPoints, f: VoxelField, c: Constants,
+def compute_wall_static_density(x: wp.array(dtype=wp.vec3), f: VoxelField, c: Constants,
                                 rho_static: wp.array(dtype=float)):
     """The solid part of a sample's density (itself included, as a particle's own mass is in its density): the
     voxels never move, so once per run."""
     b = wp.tid()
-    rho_static[b] = solid_voxel_density(position_of(samples, b), f, c)
+    rho_static[b] = solid_voxel_density(x[b], f, c)
 
 
 @functools.cache
@@ -132,7 +132,7 @@ def wall_density_kernel(method: str, lanes: int = 1):
     fluid_sum = lane_walk(density_pair, method, CELL_REACH, lanes)
 
     @generated_kernel
-    def compute_wall_density(samples: WallPoints, rho_static: wp.array(dtype=float),
+    def compute_wall_density(wall_x: wp.array(dtype=wp.vec3), rho_static: wp.array(dtype=float),
                              x: wp.array(dtype=wp.vec3), first: wp.array(dtype=wp.int32),
                              second: wp.array(dtype=wp.int32), g: CellGrid, c: Constants,
                              wall_rho: wp.array(dtype=float)):
@@ -140,7 +140,7 @@ def wall_density_kernel(method: str, lanes: int = 1):
         b = t // wp.static(lanes)
         lane = t - b * wp.static(lanes)
         fluid = points_of(x)
-        total = fluid_sum(float(0.0), position_of(samples, b), fluid, first, second, g, c, lane)
+        total = fluid_sum(float(0.0), wall_x[b], fluid, first, second, g, c, lane)
         if wp.static(lanes > 1):
             total = lane_sum(total, wp.static(lanes))
             if lane != 0:
